@@ -70,6 +70,7 @@ class Vehicle:
         self.time_s = 0.0
         self.on_ground = not hovering and pos_ned_m[2] >= 0.0
         self.failed: frozenset[int] = frozenset()
+        self._reallocate = True
         self.nan_rejects = 0
         g = config.guidance
         self._shapers = [Shaper(p, g.pos_gain_1_s) for p in pos_ned_m]
@@ -86,9 +87,31 @@ class Vehicle:
 
     # ------------------------------------------------------------------ commands
 
+    def set_config(self, config: Config) -> None:
+        """Apply changed parameters live, keeping the flight state.
+
+        Gains, limits, airframe and rotor values take effect at the next step. The plant
+        model and the controller type cannot change in flight (``ValueError``).
+        """
+        old = self.config
+        if (config.sim.model, config.sim.controller) != (old.sim.model, old.sim.controller):
+            raise ValueError("sim.model and sim.controller are fixed at start-up")
+        self.config = config
+        self.integrator = config.sim.integrator
+        if (config.airframe, config.rotor) != (old.airframe, old.rotor):
+            self.plant = PLANTS[config.sim.model](config.airframe, config.rotor)
+            self.mixer = Mixer(config.airframe, config.rotor)
+            self.mixer.set_failed(self.failed if self._reallocate else ())
+        self.controller.configure(config)
+        g = config.guidance
+        for shaper in self._shapers:
+            shaper.k = g.pos_gain_1_s
+        self._yaw_shaper.k = g.yaw_gain_1_s
+
     def fail_rotors(self, motor_indices, reallocate: bool = True) -> None:
         """Rotors (0-based) that produce nothing from now on; ``reallocate`` tells the mixer."""
         self.failed = frozenset(int(i) for i in motor_indices)
+        self._reallocate = reallocate
         self.mixer.set_failed(self.failed if reallocate else ())
 
     # ------------------------------------------------------------------ stepping

@@ -54,16 +54,24 @@ class Controller(ABC):
     """
 
     def __init__(self, config: Config, euler_axes: bool = False) -> None:
+        self.euler_axes = euler_axes
+        w = config.guidance.attitude_filter_rad_s
+        self.roll_filter, self.pitch_filter = AttitudeFilter(w), AttitudeFilter(w)
+        self.obs_lin = DisturbanceObserver(config.smc.observer_lin_rad_s)
+        self.obs_ang = DisturbanceObserver(config.smc.observer_ang_rad_s)
+        self.configure(config)
+
+    def configure(self, config: Config) -> None:
+        """Take new gains, limits and airframe values; internal state is kept."""
         a = config.airframe
-        self.config, self.euler_axes = config, euler_axes
+        self.config = config
         self.mass, self.gravity = a.mass_kg, a.gravity_m_s2
         self.inertia = a.inertia_kg_m2
         self.damping, self.drag_per_mass = a.damping_nm_s_rad, a.drag_n_s_m / a.mass_kg
-        w = config.guidance.attitude_filter_rad_s
-        self.roll_filter, self.pitch_filter = AttitudeFilter(w), AttitudeFilter(w)
-        smc = config.smc
-        self.obs_lin = DisturbanceObserver(smc.observer_lin_rad_s)
-        self.obs_ang = DisturbanceObserver(smc.observer_ang_rad_s)
+        self.roll_filter.set_omega(config.guidance.attitude_filter_rad_s)
+        self.pitch_filter.set_omega(config.guidance.attitude_filter_rad_s)
+        self.obs_lin.gain = config.smc.observer_lin_rad_s
+        self.obs_ang.gain = config.smc.observer_ang_rad_s
 
     def reset(self, kin: Kinematics) -> None:
         """Forget all internal state (filters at the current attitude, integrators zero)."""

@@ -79,6 +79,10 @@ class AttitudeFilter:
     def reset(self, value: float) -> None:
         self.value, self.rate, self.acc = value, 0.0, 0.0
 
+    def set_omega(self, omega_rad_s: float) -> None:
+        """Change the natural frequency (rad/s), keeping the filter state."""
+        self.omega, self._dt = omega_rad_s, -1.0
+
     def update(self, target: float, dt_s: float) -> None:
         if dt_s != self._dt:
             w, e = self.omega, math.exp(-self.omega * dt_s)

@@ -40,10 +40,17 @@ class PidController(Controller):
     """The cascaded PID baseline behind the controller interface."""
 
     def __init__(self, config: Config, euler_axes: bool = False) -> None:
-        super().__init__(config, euler_axes)
         g = config.pid
         self.vel = [Pid(g.vel_xy), Pid(g.vel_xy), Pid(g.vel_z)]
         self.rate = [Pid(g.rate_rp), Pid(g.rate_rp), Pid(g.rate_yaw)]
+        super().__init__(config, euler_axes)
+
+    def configure(self, config: Config) -> None:
+        super().configure(config)
+        g = config.pid
+        for pid, gains in zip((*self.vel, *self.rate),
+                              (g.vel_xy, g.vel_xy, g.vel_z, g.rate_rp, g.rate_rp, g.rate_yaw)):
+            pid.gains = gains
 
     def reset(self, kin: Kinematics) -> None:
         super().reset(kin)
