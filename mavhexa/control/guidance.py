@@ -34,8 +34,9 @@ class Shaper:
     """One axis: value, rate and acceleration that approach a target without overshoot.
 
     The rate demand is ArduPilot's square-root controller (linear gain ``k_1_s`` near the
-    target, sqrt(2 a_max e) far from it, capped at the speed limit); the acceleration chases
-    it with gain ``2 k_1_s`` within ``accel_max``. ``angular`` wraps errors to [-pi, pi).
+    target, the braking curve sqrt(2 a_max e) far from it, capped at the speed limit); the
+    rate follows it as fast as ``accel_max`` allows, so the value stops on the target
+    without overshoot. ``angular`` wraps errors to [-pi, pi).
     """
 
     def __init__(self, value: float, k_1_s: float, angular: bool = False) -> None:
@@ -57,10 +58,8 @@ class Shaper:
         else:
             rate_d = math.copysign(math.sqrt(2.0 * accel_max * (abs(err) - 0.5 * linear)), err)
         rate_d = min(max(rate_d + rate_ff, rate_lo), rate_hi)
-        acc = min(max(2.0 * self.k * (rate_d - self.rate), -accel_max), accel_max)
-        # never step past the demanded rate within one step (stable at coarse dt)
-        if abs(acc * dt_s) > abs(rate_d - self.rate):
-            acc = (rate_d - self.rate) / dt_s
+        step = accel_max * dt_s
+        acc = min(max(rate_d - self.rate, -step), step) / dt_s
         self.value += (self.rate + 0.5 * acc * dt_s) * dt_s
         if self.angular:
             self.value = wrap_pi(self.value)
