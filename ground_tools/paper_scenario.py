@@ -249,11 +249,11 @@ def plot(runs: list[Run], out: Path) -> list[Path]:
     for fname, title, ylabel, response, ulabel, control in FIGURES:
         fig, (ax, au) = plt.subplots(2, 1, sharex=True, figsize=(10, 6.5),
                                      gridspec_kw={"height_ratios": [3, 2]})
-        for i, r in enumerate(runs):
+        for r in runs:  # each configuration's own set point (roll/pitch ones come from its outer loop)
             y, y_sp = response(r)
-            if i == 0:
-                ax.plot(r.t, y_sp, "k--", lw=1.0, label="set point")
-            ax.plot(r.t, y, color=COLOURS.get(r.name), lw=1.0, label=r.name)
+            ax.plot(r.t, y_sp, "--", color=COLOURS.get(r.name), lw=0.8, alpha=0.7,
+                    label=f"{r.name} set point")
+            ax.plot(r.t, y, color=COLOURS.get(r.name), lw=1.2, label=r.name)
             au.plot(r.t, control(r), color=COLOURS.get(r.name), lw=0.6, label=r.name)
         ax.set_title(f"{title} response under disturbance, with its control signal")
         ax.set_ylabel(ylabel)
