@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-
 from ground_tools.common import (arm_and_takeoff, connect, fly_schedule,
                                  land_and_disarm, run_tool, tool_parser)
 
