@@ -195,20 +195,21 @@ class AxisGains(Params):
     phi: float = spec(0.5, 1e-4, 100.0, unit="axis rate (m/s or rad/s)")
 
 
-def _axis(lam: float, k: float, phi: float) -> Any:
-    return field(default_factory=lambda: AxisGains(lam, k, phi))
+def nested(cls: type, *args: Any) -> Any:
+    """A dataclass field whose default is ``cls(*args)``."""
+    return field(default_factory=lambda: cls(*args))
 
 
 @dataclass(frozen=True)
 class SmcGains(Params):
     """The six sliding-mode laws and their options."""
 
-    x: AxisGains = _axis(1.2, 2.0, 0.6)
-    y: AxisGains = _axis(1.2, 2.0, 0.6)
-    z: AxisGains = _axis(1.5, 3.0, 0.6)
-    roll: AxisGains = _axis(12.0, 40.0, 1.5)
-    pitch: AxisGains = _axis(12.0, 40.0, 1.5)
-    yaw: AxisGains = _axis(3.0, 4.0, 0.8)
+    x: AxisGains = nested(AxisGains, 1.2, 2.0, 0.6)
+    y: AxisGains = nested(AxisGains, 1.2, 2.0, 0.6)
+    z: AxisGains = nested(AxisGains, 1.5, 3.0, 0.6)
+    roll: AxisGains = nested(AxisGains, 12.0, 40.0, 1.5)
+    pitch: AxisGains = nested(AxisGains, 12.0, 40.0, 1.5)
+    yaw: AxisGains = nested(AxisGains, 3.0, 4.0, 0.8)
     switching: str = spec("sat", choices=("sat", "sign"), doc="sign() or boundary layer")
     feedforward: str = spec("estimated", choices=("none", "oracle", "estimated"))
     observer_lin_rad_s: float = spec(4.0, 0.1, 200.0, unit="rad/s", doc="force observer gain")
@@ -225,22 +226,18 @@ class PidAxis(Params):
     imax: float = spec(1.0, 0.0, 1e4)
 
 
-def _pid(p: float, i: float, d: float, imax: float) -> Any:
-    return field(default_factory=lambda: PidAxis(p, i, d, imax))
-
-
 @dataclass(frozen=True)
 class PidGains(Params):
     """Cascaded PID baseline in the style of ArduPilot: pos P -> vel PID -> angle P -> rate PID."""
 
-    pos_xy: PidAxis = _pid(1.0, 0.0, 0.0, 0.0)
-    vel_xy: PidAxis = _pid(2.0, 0.5, 0.0, 2.0)
-    pos_z: PidAxis = _pid(1.0, 0.0, 0.0, 0.0)
-    vel_z: PidAxis = _pid(4.0, 2.0, 0.0, 4.0)
-    angle_rp: PidAxis = _pid(6.0, 0.0, 0.0, 0.0)
-    angle_yaw: PidAxis = _pid(3.0, 0.0, 0.0, 0.0)
-    rate_rp: PidAxis = _pid(20.0, 10.0, 0.3, 20.0)
-    rate_yaw: PidAxis = _pid(8.0, 2.0, 0.0, 5.0)
+    pos_xy: PidAxis = nested(PidAxis, 1.0, 0.0, 0.0, 0.0)
+    vel_xy: PidAxis = nested(PidAxis, 2.0, 0.5, 0.0, 2.0)
+    pos_z: PidAxis = nested(PidAxis, 1.0, 0.0, 0.0, 0.0)
+    vel_z: PidAxis = nested(PidAxis, 4.0, 2.0, 0.0, 4.0)
+    angle_rp: PidAxis = nested(PidAxis, 6.0, 0.0, 0.0, 0.0)
+    angle_yaw: PidAxis = nested(PidAxis, 3.0, 0.0, 0.0, 0.0)
+    rate_rp: PidAxis = nested(PidAxis, 20.0, 10.0, 0.3, 20.0)
+    rate_yaw: PidAxis = nested(PidAxis, 8.0, 2.0, 0.0, 5.0)
 
 
 @dataclass(frozen=True)
