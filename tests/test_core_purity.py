@@ -6,7 +6,7 @@ import pathlib
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "mavhexa"
-CORE = [ROOT / "params.py", ROOT / "frames.py", ROOT / "vehicle.py",
+CORE = [ROOT / "params.py", ROOT / "frames.py", ROOT / "vehicle.py", ROOT / "fast.py",
         *sorted((ROOT / "model").glob("*.py")), *sorted((ROOT / "control").glob("*.py"))]
 FORBIDDEN_MODULES = {"asyncio", "socket", "time", "random", "datetime", "threading", "select",
                      "selectors", "subprocess"}
