@@ -23,10 +23,11 @@ class NoVehicle(RuntimeError):
     """No vehicle answered on the connection string tried."""
 
 
-def tool_parser(module: str, description: str) -> argparse.ArgumentParser:
-    """An argument parser for ``python -m ground_tools.<module>`` with the connection options."""
+def tool_parser(module: str, description: str, connection: bool = True) -> argparse.ArgumentParser:
+    """An argument parser for ``python -m ground_tools.<module>``, with the connection options."""
     parser = argparse.ArgumentParser(prog=f"python -m ground_tools.{module}", description=description)
-    add_connection_args(parser)
+    if connection:
+        add_connection_args(parser)
     return parser
 
 
