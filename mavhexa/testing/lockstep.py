@@ -1,0 +1,124 @@
+"""The vehicle in-process and in lockstep: no sockets, no clock, deterministic.
+
+:class:`LockstepSim` drives the same :class:`~mavhexa.autopilot.autopilot.Autopilot` the
+``mavhexa`` process runs, with the same codec, so what a test sends and receives are real
+MAVLink frames. Time moves only when the test asks: :meth:`advance` steps whole ticks, and
+:meth:`recv_match` steps until a message arrives. Use it like a pymavlink connection::
+
+    sim = LockstepSim()
+    sim.mav.command_long_send(1, 0, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, ...)
+    ack = sim.recv_match(type="COMMAND_ACK", blocking=True, timeout=2.0)  # 2 s of sim time
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable
+from typing import Any
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
+from mavhexa.autopilot.params import ParamRegistry, Tree
+from mavhexa.link.codec import PeerCodec
+from mavhexa.params import Config
+from mavhexa.runtime import vehicle_factory
+
+PEER = "lockstep"  # the one peer: the test
+GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
+
+
+class _ToVehicle:
+    """The file pymavlink writes frames to: each write is one datagram to the vehicle."""
+
+    def __init__(self, sim: LockstepSim) -> None:
+        self.sim = sim
+
+    def write(self, buf: bytes) -> None:
+        self.sim.deliver(bytes(buf))
+
+
+class LockstepSim:
+    """A mavhexa vehicle stepped by the test, speaking MAVLink through real frames.
+
+    ``config``: Config tables as in a TOML file (dict); ``params``: MAVLink parameter values
+    by name, applied before the first tick; ``seed``: the environment's random seed.
+    """
+
+    def __init__(self, config: dict | None = None, params: dict[str, float] | None = None,
+                 seed: int = 0, home: tuple[float, ...] = DEFAULT_HOME, sysid: int = 1,
+                 keep: int = 100_000) -> None:
+        tree = Tree(Config.from_dict(config or {}))
+        registry = ParamRegistry()
+        for name, value in (params or {}).items():
+            tree = registry.set(tree, name, value)
+        self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed,
+                                   make_vehicle=vehicle_factory())
+        self.dt_s = 1.0 / tree.config.sim.rate_hz
+        self._codec = PeerCodec(sysid)
+        self._rx = mavlink.MAVLink(None, GCS_SYSID, GCS_COMPID)  # parses what the vehicle sends
+        self._rx.robust_parsing = True
+        self.mav = mavlink.MAVLink(_ToVehicle(self), GCS_SYSID, GCS_COMPID)
+        self.target_system, self.target_component = sysid, 1
+        self.inbox: deque[Any] = deque(maxlen=keep)
+        self.autopilot.connect(PEER)
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time (s)."""
+        return self.autopilot.time_s
+
+    @property
+    def vehicle(self):
+        """The flight core, for reading the truth (``vehicle.signals()``)."""
+        return self.autopilot.vehicle
+
+    def mode_mapping(self) -> dict[str, int]:
+        """Mode names to ArduCopter numbers, as pymavlink's ``mode_mapping()`` gives them."""
+        return mavutil.mode_mapping_byname(mavlink.MAV_TYPE_HEXAROTOR)
+
+    def deliver(self, datagram: bytes) -> None:
+        """One datagram from the test to the vehicle; its replies land in the inbox."""
+        for msg in self._codec.decode(datagram):
+            self._receive(self.autopilot.handle(msg, PEER))
+
+    def send(self, msg: Any) -> None:
+        """Send a pymavlink message object (e.g. from ``sim.mav.*_encode(...)``)."""
+        self.deliver(bytes(msg.pack(self.mav)))
+
+    def step(self) -> None:
+        """One control tick."""
+        self._receive(self.autopilot.tick(self.dt_s))
+
+    def advance(self, seconds: float) -> None:
+        """Step whole ticks for ``seconds`` of simulation time."""
+        for _ in range(max(0, int(round(seconds / self.dt_s)))):
+            self.step()
+
+    def recv_match(self, type: str | Iterable[str] | None = None, condition: Any = None,
+                   blocking: bool = False, timeout: float | None = None) -> Any:
+        """pymavlink's recv_match, with ``timeout`` in simulation seconds (stepping as needed)."""
+        wanted = None if type is None else ({type} if isinstance(type, str) else set(type))
+        deadline = self.time_s + (timeout if timeout is not None else (math.inf if blocking else 0.0))
+        while True:
+            while self.inbox:
+                msg = self.inbox.popleft()
+                if wanted is None or msg.get_type() in wanted:
+                    return msg
+            if not blocking or self.time_s >= deadline:
+                return None
+            self.step()
+
+    def drain(self, type: str | None = None) -> list[Any]:
+        """Everything received and not yet read (of ``type``), emptying the inbox."""
+        out = [m for m in self.inbox if type is None or m.get_type() == type]
+        self.inbox.clear()
+        return out
+
+    def _receive(self, out: list[tuple[Any, Any]]) -> None:
+        for _peer, msg in out:
+            frame = self._codec.encode(msg)
+            for m in self._rx.parse_buffer(frame) or []:
+                self.inbox.append(m)
