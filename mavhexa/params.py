@@ -355,15 +355,20 @@ class Config(Params):
     sim: Simulation = field(default_factory=Simulation)
 
 
-def load_config(path: str | Path) -> Config:
-    """Read a TOML file into a Config; errors name the file and the key."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML file; ConfigError names the file when it cannot be read or parsed."""
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except OSError as exc:
         raise ConfigError(f"cannot read config {path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_config(path: str | Path) -> Config:
+    """Read a TOML file into a Config; errors name the file and the key."""
+    data = read_toml(path)
     try:
         return Config.from_dict(data)
     except ConfigError as exc:

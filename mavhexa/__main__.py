@@ -1,0 +1,7 @@
+"""``python -m mavhexa``: the same as the ``mavhexa`` command."""
+
+import sys
+
+from mavhexa.cli import main
+
+sys.exit(main())

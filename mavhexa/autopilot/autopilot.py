@@ -1,0 +1,513 @@
+"""The whole MAVLink vehicle, pure: messages in, messages out, simulation time in steps.
+
+:class:`Autopilot` owns the flight core (Vehicle + Environment) and everything around it
+(ModeMachine, ParamService, Telemetry, Failsafe, Battery). The runtime calls
+
+- :meth:`Autopilot.connect` when a peer appears (a udpout destination, a new sender),
+- :meth:`Autopilot.handle` for every decoded message, with the peer it came from,
+- :meth:`Autopilot.tick` once per control period (the vehicle steps every tick; modes,
+  battery and failsafes every 1/GUIDANCE_HZ, holding the set point in between),
+
+and sends what they return: ``(peer, message)`` pairs, peer None meaning every peer. No
+clock and no socket is touched here; :attr:`time_s` is simulation time, advanced only by
+:meth:`tick`. Tests drive it directly, message by message.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20.development import MAVLINK_MSG_ID_CURRENT_MODE as CURRENT_MODE_ID
+
+from mavhexa.autopilot import commands
+from mavhexa.autopilot.battery import Battery, shaft_power_w
+from mavhexa.autopilot.failsafe import Failsafe
+from mavhexa.autopilot.modes import GuidedRequest, Mode, ModeMachine, prearm_failures
+from mavhexa.autopilot.params import ParamRegistry, ParamService, Tree
+from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, check_distance,
+                                         global_request, local_request)
+from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View
+from mavhexa.frames import geodetic_from_ned
+from mavhexa.model.environment import Environment
+from mavhexa.model.rotors import HEXA_PLUS
+from mavhexa.params import Disturbance
+from mavhexa.vehicle import Setpoint, Vehicle
+
+Out = tuple[Any, Any]  # (peer or None for all, pymavlink message)
+Geo = tuple[float, float, float]
+
+#: ArduPilot SITL's default home (CMAC, Canberra): lat, lon (deg), alt (m AMSL), heading (deg)
+DEFAULT_HOME = (-35.363261, 149.165230, 584.0, 0.0)
+STATUSTEXT_LEN = 50
+REPEAT_QUIET_S = 2.0  # the same warning is not repeated within this (simulation) time
+GUIDANCE_HZ = 100.0   # modes, battery and failsafes run at about this rate; physics every tick
+FTP_NAK, FTP_OPEN_RO = 129, 4
+FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
+
+
+class Autopilot:
+    """A hexacopter on MAVLink: ``handle`` messages, ``tick`` time, send what they return."""
+
+    def __init__(self, tree: Tree | None = None, *, home: tuple[float, ...] = DEFAULT_HOME,
+                 sysid: int = 1, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1, seed: int = 0,
+                 make_vehicle: Callable[..., Any] = Vehicle,
+                 persist: Callable[[dict[str, float]], None] | None = None) -> None:
+        tree = Tree() if tree is None else tree
+        self.tree = tree
+        self.sysid, self.compid = sysid, compid
+        lat, lon, alt = home[0], home[1], home[2]
+        yaw = math.radians(home[3]) if len(home) > 3 else 0.0
+        self.origin: Geo = (lat, lon, alt)
+        self.home: Geo = self.origin
+        self.home_ned_m = (0.0, 0.0, 0.0)
+        self._make_vehicle, self._seed = make_vehicle, seed
+        self._yaw0 = yaw
+        self._events: list[tuple[int, str]] = []
+        self._pending: list[Out] = []  # messages queued by actions, sent with the next replies
+        self._quiet: dict[str, float] = {}
+        self.param_listeners: list[Callable[[str, float], None]] = []
+        self._start()
+        self.registry = ParamRegistry()
+        self.params = ParamService(self.registry, lambda: self.tree,
+                                   lambda t: self.apply_tree(t, announce=False), self.notify, persist)
+        self.telemetry = Telemetry()
+        self.counters = {"wrong_target": 0, "setpoints_refused": 0, "setpoints_ignored": 0,
+                         "nan_setpoints": 0}
+        self._statustext_id = 0
+        self._configure(self.tree, None)
+
+    def _start(self) -> None:
+        """The flight state at the start (and after :meth:`reset`): on the ground at the origin."""
+        tree = self.tree
+        self.time_s = 0.0
+        self.home, self.home_ned_m = self.origin, (0.0, 0.0, 0.0)
+        self.vehicle = self._make_vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0)
+        self.env = Environment(tree.config.environment, np.random.default_rng(self._seed))
+        self.battery = Battery(tree.settings.battery)
+        self.failsafe = Failsafe(tree.settings.failsafe, tree.settings.battery)
+        self.modes = ModeMachine(tree.settings.nav, tree.config, self.home_ned_m, self._yaw0, self.notify)
+        self.gcs_last_s: float | None = None
+        self._sig = self.vehicle.signals()
+        self._last_setpoint: Setpoint | None = None
+        self._published = (self.modes.mode, self.modes.armed)
+        self._every = max(1, round(tree.config.sim.rate_hz / GUIDANCE_HZ))
+        self._phase = -1  # the first tick runs the slow loop
+
+    # ------------------------------------------------------------------ the runtime's calls
+
+    def connect(self, peer: Any) -> None:
+        """A new peer: it gets the default telemetry from now on."""
+        self.telemetry.add_peer(peer, self.time_s)
+
+    def disconnect(self, peer: Any) -> None:
+        self.telemetry.remove_peer(peer)
+        self.params.forget(peer)
+
+    def handle(self, msg: Any, peer: Any) -> list[Out]:
+        """React to one decoded message from ``peer``; the replies to send."""
+        if peer not in self.telemetry.peers:
+            self.connect(peer)
+        if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
+            return []  # our own frames, looped back
+        if not self._for_me(msg):
+            self.counters["wrong_target"] += 1
+            return []
+        handler = _HANDLERS.get(msg.get_type())
+        out = handler(self, msg, peer) if handler is not None else []
+        return out + self._drain()
+
+    def tick(self, dt_s: float) -> list[Out]:
+        """Step the vehicle by ``dt_s`` (and, at GUIDANCE_HZ, the modes, battery and failsafes);
+        the messages now due."""
+        self._phase = (self._phase + 1) % self._every
+        if self._phase == 0:
+            self._guide(dt_s * self._every)
+        self.vehicle.step(dt_s, self._last_setpoint, self.env)
+        self.time_s += dt_s
+        out = self.params.drain()
+        due = self.telemetry.due(self.time_s)
+        if due:
+            self._sig = self.vehicle.signals()
+            view = self.view()
+            cache: dict[int, list[Any]] = {}
+            for peer, ids in due:
+                for msg_id in ids:
+                    msgs = cache.get(msg_id)
+                    if msgs is None:
+                        msgs = cache[msg_id] = self.telemetry.encode(msg_id, view)
+                    out.extend((peer, m) for m in msgs)
+        if self._events or self._pending:
+            out.extend(self._drain())
+        return out
+
+    def _guide(self, dt_s: float) -> None:
+        """The slow loop: modes -> the next set point (NaN-guarded), battery, failsafes."""
+        self._sig = sig = self.vehicle.signals()
+        kin = sig.kin
+        sp = self.modes.step(dt_s, self.time_s, kin.pos_ned_m, kin.vel_ned_m_s, kin.euler_rad[2],
+                             sig.on_ground)
+        if sp is not None and not _finite_setpoint(sp):  # NaN guard: never hand it on
+            self.counters["nan_setpoints"] += 1
+            sp = self._last_setpoint
+        self._last_setpoint = sp
+        self.battery.step(dt_s, shaft_power_w(kin.omega_rad_s, self._kq))
+        self._failsafes()
+        state = (self.modes.mode, self.modes.armed)
+        if state != self._published:  # announce a mode or arming change at once
+            self._published = state
+            self.telemetry.expedite(mavlink.MAVLINK_MSG_ID_HEARTBEAT, self.time_s)
+            self.telemetry.expedite(CURRENT_MODE_ID, self.time_s)
+
+    # ------------------------------------------------------------------ state for others
+
+    def signals(self):
+        """The vehicle's Signals after the latest tick."""
+        return self.vehicle.signals()
+
+    def position_ned_m(self) -> tuple[float, float, float]:
+        return self.vehicle.signals().kin.pos_ned_m
+
+    def yaw_rad(self) -> float:
+        return self.vehicle.signals().kin.euler_rad[2]
+
+    def geodetic(self, pos_ned_m) -> Geo:
+        return geodetic_from_ned(pos_ned_m, self.origin)
+
+    def prearm(self) -> list[str]:
+        """Pre-arm check failures now (empty when ready to arm)."""
+        s = self.tree.settings
+        extra = []
+        if s.failsafe.fence_enable and s.nav.rtl_alt_m >= s.failsafe.fence_alt_max_m:
+            extra.append("RTL_ALT is above FENCE_ALT_MAX")
+        b = s.battery
+        if b.low_volt > 0 and b.crit_volt >= b.low_volt:
+            extra.append("BATT_CRT_VOLT is not below BATT_LOW_VOLT")
+        r = self.tree.config.rotor
+        if r.omega_min_rad_s >= r.omega_max_rad_s:
+            extra.append("SIM_MOT_WMIN is not below SIM_MOT_WMAX")
+        return prearm_failures(self.modes.mode, self._sig.on_ground, self.failsafe.healthy(self.time_s),
+                               self.tree.config, self.failsafe.battery_level > 0, extra)
+
+    def view(self) -> View:
+        """A snapshot for the telemetry encoders."""
+        fs, modes = self.failsafe, self.modes
+        enabled = SENSORS
+        if not self.tree.settings.failsafe.fence_enable:
+            enabled &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
+        health = SENSORS
+        if fs.fence_breached:
+            health &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
+        if fs.battery_level:
+            health &= ~mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+        if not fs.healthy(self.time_s):
+            health &= ~STATE_SENSORS
+        if not modes.armed and self.tree.settings.nav.arming_check and self.prearm():
+            health &= ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        if not modes.armed:
+            status = mavlink.MAV_STATE_STANDBY
+        elif fs.gcs_lost or fs.battery_level == 2:
+            status = mavlink.MAV_STATE_CRITICAL
+        else:
+            status = mavlink.MAV_STATE_ACTIVE
+        a, r = self.tree.config.airframe, self.tree.config.rotor
+        return View(self.time_s, self._sig, self.sysid, int(modes.mode), modes.armed,
+                    modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
+                    self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
+                    enabled, health, r.omega_max_rad_s,
+                    len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2)
+
+    # ------------------------------------------------------------------ actions (commands use these)
+
+    def notify(self, severity: int, text: str) -> None:
+        """Queue a STATUSTEXT for every peer."""
+        self._events.append((severity, text))
+
+    def warn_once(self, text: str) -> None:
+        """A warning, not repeated within REPEAT_QUIET_S (for streamed bad input)."""
+        last = self._quiet.get(text)
+        if last is None or self.time_s - last >= REPEAT_QUIET_S:
+            self._quiet[text] = self.time_s
+            self.notify(mavlink.MAV_SEVERITY_WARNING, text)
+
+    def arm(self, force: bool) -> tuple[int, str]:
+        failures = self.prearm() if self.tree.settings.nav.arming_check else []
+        return self.modes.arm(failures, force)
+
+    def set_mode(self, number: int) -> tuple[int, str]:
+        return self.modes.set_mode(number)
+
+    def guided(self, req: GuidedRequest) -> tuple[int, str]:
+        """Apply a GUIDED target after the distance check."""
+        try:
+            check_distance(req, self.home_ned_m, self.tree.settings.nav.max_dist_m)
+        except SetpointRefused as exc:
+            return mavlink.MAV_RESULT_DENIED, str(exc)
+        if not self.modes.guided(req):
+            return mavlink.MAV_RESULT_FAILED, "needs GUIDED"
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def set_param(self, name: str, value: float, persist: bool = False) -> tuple[int, str]:
+        """Change one parameter (from a command or the dashboard): every peer gets PARAM_VALUE;
+        ``persist`` saves it like a PARAM_SET."""
+        try:
+            self.apply_tree(self.registry.set(self.tree, name, value))
+        except ValueError as exc:
+            return mavlink.MAV_RESULT_DENIED, str(exc)
+        if persist and self.params.persist is not None:
+            self.params.persist(self.registry.values(self.tree))
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def set_home(self, home_ned_m) -> tuple[int, str]:
+        """Move home (None: here). The NED origin stays where it is."""
+        ned = self.position_ned_m() if home_ned_m is None else tuple(home_ned_m)
+        if math.dist(ned, (0.0, 0.0, 0.0)) > self.tree.settings.nav.max_dist_m:
+            return mavlink.MAV_RESULT_DENIED, "DO_SET_HOME: farther than GUID_DIST_MAX from the origin"
+        self.home_ned_m = ned  # type: ignore[assignment]
+        self.home = self.geodetic(ned)
+        self.modes.set_home(self.home_ned_m)
+        self.telemetry.expedite(mavlink.MAVLINK_MSG_ID_HOME_POSITION, self.time_s)
+        self.notify(mavlink.MAV_SEVERITY_INFO, "Home set")
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def apply_tree(self, tree: Tree, announce: bool = True) -> None:
+        """Make a changed tree live (ValueError if the flight core refuses it). The listeners
+        hear of every changed parameter; ``announce`` also sends each one as PARAM_VALUE."""
+        old = self.tree
+        if tree.config != old.config:
+            self.vehicle.set_config(tree.config)
+            if tree.config.environment != old.config.environment:
+                self.env.set_params(tree.config.environment)
+        self.tree = tree
+        self._configure(tree, old)
+        before, after = self.registry.values(old), self.registry.values(tree)
+        for name, value in after.items():
+            if before[name] != value:
+                for listener in self.param_listeners:
+                    listener(name, value)
+                if announce:
+                    self._pending.append((None, self.registry.value_message(tree, self.registry.index[name])))
+
+    def reset(self) -> None:
+        """Start the flight again: on the ground at the origin, disarmed, time 0, no gusts.
+        Parameters and peers stay."""
+        env = self.tree.config.environment
+        if env.disturbances:
+            self.tree = replace(self.tree, config=replace(self.tree.config,
+                                                          environment=replace(env, disturbances=())))
+        self._start()
+        self._configure(self.tree, None)
+        self.telemetry.restart(self.time_s)
+        self.notify(mavlink.MAV_SEVERITY_NOTICE, "Simulation reset")
+
+    def gust(self, vector_ned_n, duration_s: float) -> None:
+        """A 1 - cos force pulse (N, NED) from now (ConfigError if out of range)."""
+        env = self.tree.config.environment
+        now = self.time_s
+        gust = Disturbance(kind="gust", target="force", vector_ned=tuple(vector_ned_n), t0_s=now,
+                           duration_s=duration_s)
+        live = tuple(d for d in env.disturbances if d.kind != "gust" or d.t0_s + d.duration_s > now)
+        self.apply_tree(replace(self.tree, config=replace(
+            self.tree.config, environment=replace(env, disturbances=live + (gust,)))))
+
+    # ------------------------------------------------------------------ internals
+
+    def _configure(self, tree: Tree, old: Tree | None) -> None:
+        s = tree.settings
+        self.modes.config, self.modes.nav = tree.config, s.nav
+        self.failsafe.params, self.failsafe.battery_params = s.failsafe, s.battery
+        self.battery.params = s.battery
+        self._kq = tree.config.airframe.kq_nm_per_rad2_s2
+        if old is None or s.faults != old.settings.faults:
+            mask = s.faults.engine_fail_mask
+            self.vehicle.fail_rotors([i for i in range(len(HEXA_PLUS)) if mask >> i & 1],
+                                     reallocate=bool(s.faults.fail_reallocate))
+
+    def _for_me(self, msg: Any) -> bool:
+        system = getattr(msg, "target_system", None)
+        if system is None:
+            system = getattr(msg, "target", 0) if msg.get_type() == "MANUAL_CONTROL" else 0
+        component = getattr(msg, "target_component", 0)
+        return system in (0, self.sysid) and component in (0, self.compid)
+
+    def _failsafes(self) -> None:
+        modes = self.modes
+        alt = self.home_ned_m[2] - self._sig.kin.pos_ned_m[2]
+        for req in self.failsafe.check(self.time_s, modes.armed, modes.flying, alt, self.gcs_last_s,
+                                       self.battery.state, self._sig.nan_rejects):
+            self.notify(mavlink.MAV_SEVERITY_CRITICAL if req.mode else mavlink.MAV_SEVERITY_WARNING,
+                        req.text)
+            if req.mode is None or not modes.armed:
+                continue
+            if not modes.flying:
+                modes.disarm(True, "failsafe")
+            elif modes.mode != Mode.LAND and modes.mode != req.mode:
+                modes.set_mode(req.mode)
+        fs = self.tree.settings.failsafe
+        modes.rtl_ceiling_m = fs.fence_alt_max_m - 2.0 if fs.fence_enable else math.inf
+
+    def _drain(self) -> list[Out]:
+        """Queued messages and STATUSTEXTs (long texts in 50-character chunks)."""
+        out, self._pending = self._pending, []
+        for severity, text in self._events:
+            data = text.encode("ascii", "replace")
+            if len(data) <= STATUSTEXT_LEN:
+                out.append((None, mavlink.MAVLink_statustext_message(severity, data, 0, 0)))
+                continue
+            self._statustext_id = self._statustext_id % 65535 + 1
+            chunks = [data[i:i + STATUSTEXT_LEN] for i in range(0, len(data), STATUSTEXT_LEN)]
+            out.extend((None, mavlink.MAVLink_statustext_message(severity, c, self._statustext_id, n))
+                       for n, c in enumerate(chunks))
+        self._events.clear()
+        return out
+
+    def _ack(self, msg: Any, command: int, result: int) -> Any:
+        return mavlink.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
+                                                   msg.get_srcComponent())
+
+    # ------------------------------------------------------------------ message handlers
+
+    def _on_heartbeat(self, msg: Any, peer: Any) -> list[Out]:
+        if msg.type == mavlink.MAV_TYPE_GCS:
+            self.gcs_last_s = self.time_s
+        return []
+
+    def _on_command(self, msg: Any, peer: Any) -> list[Out]:
+        cmd = commands.Command.from_message(msg)
+        reply = commands.dispatch(self, cmd, peer)
+        if reply.text:
+            self.notify(mavlink.MAV_SEVERITY_WARNING if reply.result else mavlink.MAV_SEVERITY_INFO,
+                        reply.text)
+        return [(peer, self._ack(msg, cmd.command, reply.result))] + [(peer, m) for m in reply.follow]
+
+    def _on_set_mode(self, msg: Any, peer: Any) -> list[Out]:
+        if msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            result, text = self.set_mode(msg.custom_mode)
+        else:
+            result, text = mavlink.MAV_RESULT_DENIED, "SET_MODE: only custom modes"
+        if text:
+            self.notify(mavlink.MAV_SEVERITY_WARNING, text)
+        return [(peer, self._ack(msg, mavlink.MAV_CMD_DO_SET_MODE, result))]
+
+    def _on_setpoint(self, msg: Any, peer: Any) -> list[Out]:
+        if self.modes.mode != Mode.GUIDED:
+            self.counters["setpoints_ignored"] += 1
+            self.warn_once("Set point ignored: not in GUIDED")
+            return []
+        kin = self._sig.kin
+        try:
+            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                req = local_request(msg, kin.pos_ned_m, kin.euler_rad[2], self.home_ned_m)
+            else:
+                req = global_request(msg, kin.euler_rad[2], self.origin, self.home, kin.pos_ned_m)
+            check_distance(req, self.home_ned_m, self.tree.settings.nav.max_dist_m)
+        except MaskUnsupported as exc:
+            self.counters["setpoints_refused"] += 1
+            self.modes.hold_here()
+            self.warn_once(f"{exc}; holding")
+            return []
+        except SetpointRefused as exc:
+            self.counters["setpoints_refused"] += 1
+            self.warn_once(str(exc))
+            return []
+        self.modes.guided(req)
+        return []
+
+    def _on_param_request_list(self, msg: Any, peer: Any) -> list[Out]:
+        self.params.request_list(peer)
+        return []
+
+    def _on_param_request_read(self, msg: Any, peer: Any) -> list[Out]:
+        return self.params.request_read(msg, peer)
+
+    def _on_param_set(self, msg: Any, peer: Any) -> list[Out]:
+        return self.params.set(msg, peer)
+
+    def _on_mission_request_list(self, msg: Any, peer: Any) -> list[Out]:
+        return [(peer, mavlink.MAVLink_mission_count_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), 0, getattr(msg, "mission_type", 0)))]
+
+    def _on_mission_count(self, msg: Any, peer: Any) -> list[Out]:
+        ok = msg.count == 0
+        result = mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_UNSUPPORTED
+        if not ok:
+            self.notify(mavlink.MAV_SEVERITY_WARNING, "Missions are not supported yet")
+        return [(peer, mavlink.MAVLink_mission_ack_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), result, getattr(msg, "mission_type", 0)))]
+
+    def _on_mission_clear_all(self, msg: Any, peer: Any) -> list[Out]:
+        return [(peer, mavlink.MAVLink_mission_ack_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), mavlink.MAV_MISSION_ACCEPTED,
+            getattr(msg, "mission_type", 0)))]
+
+    def _on_manual_control(self, msg: Any, peer: Any) -> list[Out]:
+        def axis(v: int, centre: float = 0.0, span: float = 1000.0) -> float:
+            return 0.0 if v == 32767 else (v - centre) / span
+        self.modes.set_sticks(axis(msg.x), axis(msg.y), axis(msg.z, 500.0, 500.0), axis(msg.r))
+        return []
+
+    def _on_rc_override(self, msg: Any, peer: Any) -> list[Out]:
+        def axis(pwm: int) -> float:
+            return 0.0 if pwm in (0, 65535, 65534) else (pwm - 1500) / 500.0
+        # ArduCopter: 1 roll, 2 pitch (low = forward), 3 throttle, 4 yaw
+        self.modes.set_sticks(-axis(msg.chan2_raw), axis(msg.chan1_raw), axis(msg.chan3_raw),
+                              axis(msg.chan4_raw))
+        return []
+
+    def _on_request_data_stream(self, msg: Any, peer: Any) -> list[Out]:
+        self.telemetry.request_stream(peer, msg.req_stream_id, msg.req_message_rate,
+                                      bool(msg.start_stop), self.time_s)
+        return []
+
+    def _on_timesync(self, msg: Any, peer: Any) -> list[Out]:
+        if msg.tc1 != 0:
+            return []
+        return [(peer, mavlink.MAVLink_timesync_message(int(self.time_s * 1e9), msg.ts1))]
+
+    def _on_ftp(self, msg: Any, peer: Any) -> list[Out]:
+        """MAVLink FTP is not implemented: NAK every request (MAVProxy then uses PARAM_*)."""
+        req = bytes(msg.payload)
+        opcode = req[3] if len(req) > 3 else 0
+        if opcode == FTP_NAK:
+            return []
+        seq = (int.from_bytes(req[0:2], "little") + 1) % 65536
+        error = FTP_ERR_FILE_NOT_FOUND if opcode == FTP_OPEN_RO else FTP_ERR_UNKNOWN_COMMAND
+        payload = bytearray(251)
+        payload[0:2] = seq.to_bytes(2, "little")
+        payload[2], payload[3], payload[4], payload[5] = req[2] if len(req) > 2 else 0, FTP_NAK, 1, opcode
+        payload[12] = error
+        return [(peer, mavlink.MAVLink_file_transfer_protocol_message(
+            0, msg.get_srcSystem(), msg.get_srcComponent(), list(payload)))]
+
+
+def _finite_setpoint(sp: Setpoint) -> bool:
+    return all(math.isfinite(v) for v in (*sp.pos_ned_m, sp.yaw_rad, *sp.vel_ff_ned_m_s,
+                                          sp.yaw_rate_ff_rad_s))
+
+
+_HANDLERS: dict[str, Callable[[Autopilot, Any, Any], list[Out]]] = {
+    "HEARTBEAT": Autopilot._on_heartbeat,
+    "COMMAND_LONG": Autopilot._on_command,
+    "COMMAND_INT": Autopilot._on_command,
+    "SET_MODE": Autopilot._on_set_mode,
+    "SET_POSITION_TARGET_LOCAL_NED": Autopilot._on_setpoint,
+    "SET_POSITION_TARGET_GLOBAL_INT": Autopilot._on_setpoint,
+    "PARAM_REQUEST_LIST": Autopilot._on_param_request_list,
+    "PARAM_REQUEST_READ": Autopilot._on_param_request_read,
+    "PARAM_SET": Autopilot._on_param_set,
+    "MISSION_REQUEST_LIST": Autopilot._on_mission_request_list,
+    "MISSION_COUNT": Autopilot._on_mission_count,
+    "MISSION_CLEAR_ALL": Autopilot._on_mission_clear_all,
+    "MANUAL_CONTROL": Autopilot._on_manual_control,
+    "RC_CHANNELS_OVERRIDE": Autopilot._on_rc_override,
+    "REQUEST_DATA_STREAM": Autopilot._on_request_data_stream,
+    "TIMESYNC": Autopilot._on_timesync,
+    "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
+}
+
+#: message types the autopilot reacts to (for the docs)
+HANDLED_MESSAGES = tuple(sorted(_HANDLERS))

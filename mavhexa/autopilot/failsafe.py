@@ -1,0 +1,115 @@
+"""Failsafes on simulation time: GCS heartbeat loss, the altitude fence, the battery, NaN guard.
+
+Each condition latches when it starts and asks once for its configured action (a mode, in
+ArduPilot's numbering of FS_GCS_ENABLE, FENCE_ACTION and BATT_FS_*_ACT); the autopilot
+applies it. Timing uses simulation time only, so a run at speed-up X needs a GCS heartbeat
+X times as often as a real-time one (or a larger FS_GCS_TIMEOUT); FS_GCS_ENABLE is 0 by default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mavhexa.autopilot.battery import BatteryParams, BatteryState
+from mavhexa.autopilot.modes import Mode
+from mavhexa.params import Params, spec
+
+#: FS_GCS_ENABLE -> mode (ArduPilot: 1 RTL, 2 continue mission/RTL, 3 SmartRTL/RTL,
+#: 4 SmartRTL/LAND, 5 LAND, 6 auto DO_LAND_START/RTL, 7 BRAKE/LAND)
+GCS_ACTIONS = {1: Mode.RTL, 2: Mode.RTL, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND, 6: Mode.RTL,
+               7: Mode.BRAKE}
+#: FENCE_ACTION -> mode (0 report only, 1 RTL/LAND, 2 LAND, 3 SmartRTL/RTL, 4 BRAKE, 5 SmartRTL/LAND)
+FENCE_ACTIONS = {1: Mode.RTL, 2: Mode.LAND, 3: Mode.RTL, 4: Mode.BRAKE, 5: Mode.LAND}
+#: BATT_FS_LOW_ACT / BATT_FS_CRT_ACT -> mode (0 none, 1 LAND, 2 RTL, 3 SmartRTL/RTL, 4 SmartRTL/LAND)
+BATTERY_ACTIONS = {1: Mode.LAND, 2: Mode.RTL, 3: Mode.RTL, 4: Mode.LAND}
+
+FENCE_HYSTERESIS_M = 1.0   # the fence breach clears this far below FENCE_ALT_MAX
+NAN_UNHEALTHY_S = 5.0      # the state counts as unhealthy this long after a NaN guard trip
+
+
+@dataclass(frozen=True)
+class FailsafeParams(Params):
+    """GCS-loss and fence failsafes (ArduPilot's FS_GCS_*, FENCE_*)."""
+
+    gcs_enable: int = spec(0, 0, 7, doc="action on GCS heartbeat loss; 0 = off")
+    gcs_timeout_s: float = spec(5.0, 2.0, 120.0, unit="s", doc="simulation seconds")
+    fence_enable: int = spec(0, 0, 1)
+    fence_alt_max_m: float = spec(100.0, 10.0, 1000.0, unit="m", doc="ceiling above home")
+    fence_action: int = spec(1, 0, 5, doc="action on a fence breach; 0 = report only")
+
+
+@dataclass(frozen=True, slots=True)
+class Request:
+    """A failsafe that just started: what to say and the mode it asks for (None: say only)."""
+
+    text: str
+    mode: Mode | None
+
+
+class Failsafe:
+    """Watches the conditions; :meth:`check` returns the failsafes that just started."""
+
+    def __init__(self, params: FailsafeParams, battery: BatteryParams) -> None:
+        self.params, self.battery_params = params, battery
+        self.gcs_lost = False
+        self.fence_breached = False
+        self.battery_level = 0  # 0 ok, 1 low, 2 critical (latched)
+        self._low_since_s: float | None = None
+        self._crit_since_s: float | None = None
+        self._nan_rejects = 0
+        self._nan_at_s: float | None = None
+
+    def healthy(self, now_s: float) -> bool:
+        """False for a while after the NaN guard rejected a step."""
+        return self._nan_at_s is None or now_s - self._nan_at_s > NAN_UNHEALTHY_S
+
+    def check(self, now_s: float, armed: bool, flying: bool, alt_m: float,
+              gcs_last_s: float | None, battery: BatteryState, nan_rejects: int) -> list[Request]:
+        """The failsafes that start now (``alt_m`` above home, ``gcs_last_s`` None: no GCS yet)."""
+        out: list[Request] = []
+        p = self.params
+        if nan_rejects != self._nan_rejects:
+            self._nan_rejects, self._nan_at_s = nan_rejects, now_s
+            out.append(Request("NaN guard: a non-finite state was rejected", None))
+        lost = (p.gcs_enable > 0 and armed and gcs_last_s is not None
+                and now_s - gcs_last_s > p.gcs_timeout_s)
+        if lost and not self.gcs_lost:
+            out.append(Request("Failsafe: GCS heartbeat lost", GCS_ACTIONS.get(p.gcs_enable)))
+        elif self.gcs_lost and not lost:
+            out.append(Request("GCS failsafe cleared", None))
+        self.gcs_lost = lost
+        if p.fence_enable and armed and flying and alt_m > p.fence_alt_max_m:
+            if not self.fence_breached:
+                self.fence_breached = True
+                out.append(Request(f"Failsafe: altitude fence {p.fence_alt_max_m:.0f} m breached",
+                                   FENCE_ACTIONS.get(p.fence_action)))
+        elif self.fence_breached and (not p.fence_enable or alt_m < p.fence_alt_max_m - FENCE_HYSTERESIS_M):
+            self.fence_breached = False
+        out.extend(self._battery(now_s, battery))
+        return out
+
+    def _battery(self, now_s: float, b: BatteryState) -> list[Request]:
+        bp = self.battery_params
+        low = self._below(now_s, b, bp.low_volt, bp.low_mah, "_low_since_s")
+        crit = self._below(now_s, b, bp.crit_volt, bp.crit_mah, "_crit_since_s")
+        if crit and self.battery_level < 2:
+            self.battery_level = 2
+            return [Request(f"Failsafe: battery critical {b.voltage_v:.1f} V",
+                            BATTERY_ACTIONS.get(bp.crit_action))]
+        if low and self.battery_level < 1:
+            self.battery_level = 1
+            return [Request(f"Failsafe: battery low {b.voltage_v:.1f} V",
+                            BATTERY_ACTIONS.get(bp.low_action))]
+        return []
+
+    def _below(self, now_s: float, b: BatteryState, volt: float, mah: float, attr: str) -> bool:
+        if mah > 0.0 and b.remaining_mah < mah:
+            return True
+        if volt <= 0.0 or b.voltage_v >= volt:
+            setattr(self, attr, None)
+            return False
+        since = getattr(self, attr)
+        if since is None:
+            setattr(self, attr, now_s)
+            since = now_s
+        return now_s - since >= self.battery_params.low_timer_s

@@ -1,0 +1,426 @@
+"""ArduCopter flight modes, arming and landing, producing one vehicle Setpoint per tick.
+
+Every mode steers one :class:`Target` (a position and heading, with per-axis velocity
+"carrots"); :meth:`ModeMachine.step` advances it and returns the
+:class:`~mavhexa.vehicle.Setpoint` for the vehicle, or ``None`` while the motors are off
+(disarmed, or armed and idling on the ground). Positions are NED metres from the origin
+(where the vehicle starts; the ground is z = 0), headings radians. Time is simulation time.
+
+Modes (ArduCopter numbers):
+
+- GUIDED (4): position, velocity and yaw targets from SET_POSITION_TARGET_*, DO_REPOSITION,
+  CONDITION_YAW; NAV_TAKEOFF.
+- LOITER (5) and POSHOLD (16): hold position and heading; sticks move them.
+- ALT_HOLD (2): hold altitude and heading; sticks fly it, and the horizontal position is not
+  held (it drifts with the wind).
+- RTL (6): climb to RTL_ALT (if lower), fly home, land, disarm.
+- LAND (9): descend where it is (fast above 10 m, LAND_SPEED below), disarm on touchdown.
+- BRAKE (17): stop as hard as the limits allow, then hold.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import IntEnum
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.frames import wrap_pi
+from mavhexa.model.rotors import HEXA_PLUS
+from mavhexa.params import Config, Params, spec
+from mavhexa.vehicle import Setpoint
+
+Vec3 = tuple[float, float, float]
+Notify = Callable[[int, str], None]
+
+LAND_DETECT_S = 1.0      # on the ground this long, with a target at the ground: landed
+TAKEOFF_DONE_M = 0.5     # takeoff is complete within this of the target altitude
+LEASH_M = 2.0            # a velocity carrot stays within this of the vehicle, per axis
+YAW_LEASH_RAD = 1.0      # and a yaw-rate carrot within this of the heading
+NEAR_GROUND_M = 0.5      # a target below this altitude means "on the ground"
+LAND_FAST_ABOVE_M = 10.0  # LAND descends at the guidance speed limit above this height
+VEL_TIMEOUT_S = 3.0      # a GUIDED velocity command holds this long without a repeat
+RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of home
+RTL_CLIMB_DONE_M = 0.2   # RTL turns for home within this of its altitude
+STICK_DEADBAND = 0.05
+ALT_HOLD_COAST = 0.9     # ALT_HOLD, sticks centred: the target velocity is this much of the vehicle's
+
+
+class Mode(IntEnum):
+    """ArduCopter custom_mode numbers (the supported ones are in SUPPORTED)."""
+
+    STABILIZE = 0
+    ACRO = 1
+    ALT_HOLD = 2
+    AUTO = 3
+    GUIDED = 4
+    LOITER = 5
+    RTL = 6
+    CIRCLE = 7
+    LAND = 9
+    POSHOLD = 16
+    BRAKE = 17
+
+
+SUPPORTED: tuple[Mode, ...] = (Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD, Mode.RTL,
+                               Mode.LAND, Mode.BRAKE)
+ARMABLE = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
+STICK_MODES = frozenset((Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
+#: MAVLink standard modes (MAV_STANDARD_MODE) of our custom modes; others are NON_STANDARD (0)
+STANDARD_MODE = {Mode.LOITER: 1, Mode.ALT_HOLD: 4, Mode.RTL: 5, Mode.LAND: 7}
+
+
+def mode_name(number: int) -> str:
+    try:
+        return Mode(number).name
+    except ValueError:
+        return str(number)
+
+
+@dataclass(frozen=True)
+class NavParams(Params):
+    """Navigation, landing and arming settings (ArduPilot's RTL_ALT, LAND_SPEED, ...)."""
+
+    rtl_alt_m: float = spec(15.0, 0.3, 3000.0, unit="m", doc="RTL return altitude above home")
+    land_speed_m_s: float = spec(0.5, 0.3, 2.0, unit="m/s", doc="final descent speed")
+    disarm_delay_s: float = spec(10.0, 0.0, 127.0, unit="s",
+                                 doc="disarm after idling this long on the ground; 0 = never")
+    arming_check: int = spec(1, 0, 0x7FFFFFFF, doc="0 skips the pre-arm checks")
+    max_dist_m: float = spec(10000.0, 1.0, 1e6, unit="m",
+                             doc="guided targets farther than this from home are refused")
+    stick_timeout_s: float = spec(1.0, 0.1, 10.0, unit="s",
+                                  doc="sticks centre after this long without MANUAL_CONTROL/RC override")
+
+
+class Target:
+    """What the active mode wants: position and heading, each axis either held or driven by
+    a velocity (a carrot that moves at that velocity, on a leash to the vehicle)."""
+
+    def __init__(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
+        self.hold(pos_ned_m, yaw_rad)
+
+    def hold(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
+        """Hold this position and heading, nothing moving."""
+        self.pos = list(pos_ned_m)
+        self.vel = [0.0, 0.0, 0.0]
+        self.carrot = [False, False, False]
+        self.yaw, self.yaw_rate, self.yaw_carrot = yaw_rad, 0.0, False
+
+    def stop_carrots(self) -> None:
+        for i in range(3):
+            if self.carrot[i]:
+                self.carrot[i], self.vel[i] = False, 0.0
+        if self.yaw_carrot:
+            self.yaw_carrot, self.yaw_rate = False, 0.0
+
+    def advance(self, dt_s: float, pos_ned_m: Vec3, yaw_rad: float) -> None:
+        """Move the carrots by their velocities, keeping them on the leash."""
+        for i in range(3):
+            if self.carrot[i]:
+                p = self.pos[i] + self.vel[i] * dt_s
+                self.pos[i] = min(max(p, pos_ned_m[i] - LEASH_M), pos_ned_m[i] + LEASH_M)
+        if self.yaw_carrot:
+            err = wrap_pi(self.yaw + self.yaw_rate * dt_s - yaw_rad)
+            self.yaw = wrap_pi(yaw_rad + min(max(err, -YAW_LEASH_RAD), YAW_LEASH_RAD))
+
+    def setpoint(self) -> Setpoint:
+        return Setpoint((self.pos[0], self.pos[1], self.pos[2]), self.yaw,
+                        (self.vel[0], self.vel[1], self.vel[2]), self.yaw_rate)
+
+
+@dataclass(frozen=True, slots=True)
+class GuidedRequest:
+    """A GUIDED target change: per axis an absolute NED position, a velocity, or None (keep)."""
+
+    pos_ned_m: tuple[float | None, float | None, float | None] = (None, None, None)
+    vel_ned_m_s: tuple[float | None, float | None, float | None] = (None, None, None)
+    yaw_rad: float | None = None
+    yaw_rate_rad_s: float | None = None
+
+
+def stopping_point(pos: Vec3, vel: Vec3, accel_xy: float, accel_z: float) -> Vec3:
+    """Where the vehicle stops when it decelerates at the given limits (NED, m)."""
+    acc = (accel_xy, accel_xy, accel_z)
+    return tuple(p + v * abs(v) / (2.0 * a) for p, v, a in zip(pos, vel, acc))  # type: ignore
+
+
+class ModeMachine:
+    """The mode, arming state and target, stepped once per tick."""
+
+    def __init__(self, nav: NavParams, config: Config, home_ned_m: Vec3, yaw_rad: float,
+                 notify: Notify) -> None:
+        self.nav, self.config = nav, config
+        self.home_ned_m = home_ned_m
+        self.notify = notify
+        self.mode = Mode.LOITER
+        self.armed = False
+        self.flying = False
+        self.takeoff_active = False
+        self.rtl_stage = ""  # "climb", "return" or "land" while in RTL
+        self.rtl_ceiling_m = math.inf
+        self.target = Target(home_ned_m, yaw_rad)
+        self._ground_s = 0.0   # time on the ground with a ground target, while flying
+        self._idle_s = 0.0     # time armed and idle on the ground
+        self._vel_until_s = 0.0
+        self._sticks = (0.0, 0.0, 0.0, 0.0)
+        self._sticks_until_s = -1.0
+        self._pos: Vec3 = home_ned_m
+        self._vel: Vec3 = (0.0, 0.0, 0.0)
+        self._yaw = yaw_rad
+        self._on_ground = True
+        self._now_s = 0.0
+
+    # ------------------------------------------------------------------ state for others
+
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE for EXTENDED_SYS_STATE."""
+        if not self.armed or not self.flying:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.takeoff_active:
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self.mode == Mode.LAND or self.rtl_stage == "land":
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    # ------------------------------------------------------------------ commands
+
+    def set_mode(self, number: int) -> tuple[int, str]:
+        """Switch mode; (MAV_RESULT, reason). Re-selecting the current mode changes nothing."""
+        if number not in SUPPORTED:
+            return mavlink.MAV_RESULT_DENIED, f"Mode {mode_name(number)} not supported"
+        mode = Mode(number)
+        if mode == self.mode:
+            return mavlink.MAV_RESULT_ACCEPTED, ""
+        self._enter(mode)
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def arm(self, failures: list[str], force: bool) -> tuple[int, str]:
+        """Arm unless a pre-arm check failed (``force`` skips them); arming twice is fine."""
+        if self.armed:
+            return mavlink.MAV_RESULT_ACCEPTED, ""
+        if failures and not force:
+            return mavlink.MAV_RESULT_FAILED, "PreArm: " + "; ".join(failures)
+        self.armed, self.flying, self.takeoff_active = True, False, False
+        self._idle_s = 0.0
+        self.target.hold(self._pos, self._yaw)
+        self.notify(mavlink.MAV_SEVERITY_INFO, "Arming motors")
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def disarm(self, force: bool, reason: str = "") -> tuple[int, str]:
+        """Disarm; refused in the air unless forced."""
+        if not self.armed:
+            return mavlink.MAV_RESULT_ACCEPTED, ""
+        if self.flying and not self._on_ground and not force:
+            return mavlink.MAV_RESULT_FAILED, "Disarm refused: flying (force with 21196)"
+        self.armed = self.flying = self.takeoff_active = False
+        self.rtl_stage = ""
+        self.notify(mavlink.MAV_SEVERITY_INFO, "Disarming motors" + (f": {reason}" if reason else ""))
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def takeoff(self, alt_m: float) -> tuple[int, str]:
+        """Climb to ``alt_m`` above home from the ground; a repeat during the climb is harmless."""
+        if not math.isfinite(alt_m) or not 0.5 <= alt_m <= 1000.0:
+            return mavlink.MAV_RESULT_DENIED, "Takeoff altitude must be 0.5..1000 m"
+        if not self.armed:
+            return mavlink.MAV_RESULT_FAILED, "Takeoff refused: disarmed"
+        if self.mode not in ARMABLE:
+            return mavlink.MAV_RESULT_FAILED, f"Takeoff refused in {self.mode.name}"
+        if self.flying:
+            if self.takeoff_active:
+                return mavlink.MAV_RESULT_ACCEPTED, ""
+            return mavlink.MAV_RESULT_FAILED, "Takeoff refused: already flying"
+        self.target.hold((self._pos[0], self._pos[1], self.home_ned_m[2] - alt_m), self._yaw)
+        self.flying, self.takeoff_active = True, True
+        self._ground_s = 0.0
+        self.notify(mavlink.MAV_SEVERITY_INFO, f"Takeoff to {alt_m:.1f} m")
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def guided(self, req: GuidedRequest) -> bool:
+        """Apply a GUIDED target change (already validated); False outside GUIDED."""
+        if self.mode != Mode.GUIDED:
+            return False
+        t = self.target
+        for i in range(3):
+            p, v = req.pos_ned_m[i], req.vel_ned_m_s[i]
+            if p is not None:
+                t.pos[i], t.vel[i], t.carrot[i] = p, (v or 0.0), False
+            elif v is not None:
+                if not t.carrot[i]:
+                    t.pos[i] = self._pos[i]
+                t.vel[i], t.carrot[i] = v, True
+        if any(v is not None for v in req.vel_ned_m_s):
+            self._vel_until_s = self._now_s + VEL_TIMEOUT_S
+        if req.pos_ned_m[2] is not None or req.vel_ned_m_s[2] is not None:
+            self.takeoff_active = False  # a new altitude target supersedes the takeoff
+        if req.yaw_rad is not None:
+            t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(req.yaw_rad), req.yaw_rate_rad_s or 0.0, False
+        elif req.yaw_rate_rad_s is not None:
+            if not t.yaw_carrot:
+                t.yaw = self._yaw
+            t.yaw_rate, t.yaw_carrot = req.yaw_rate_rad_s, True
+            self._vel_until_s = self._now_s + VEL_TIMEOUT_S
+        if self.armed and not self.flying and t.pos[2] < -NEAR_GROUND_M:
+            self.flying, self._ground_s = True, 0.0  # a target in the air lifts off
+        return True
+
+    def hold_here(self) -> None:
+        """Stop (at the guidance's deceleration limits) and hold there (a refused GUIDED mask)."""
+        g = self.config.guidance
+        self.target.hold(stopping_point(self._pos, self._vel, g.accel_xy_max_m_s2, g.accel_z_max_m_s2),
+                         self._yaw)
+
+    def set_sticks(self, x: float, y: float, z: float, r: float) -> None:
+        """Pilot sticks, each -1..1: forward, right, climb, yaw right; they time out."""
+        self._sticks = tuple(0.0 if abs(v) < STICK_DEADBAND else min(max(v, -1.0), 1.0)
+                             for v in (x, y, z, r))  # type: ignore[assignment]
+        self._sticks_until_s = self._now_s + self.nav.stick_timeout_s
+
+    def set_home(self, home_ned_m: Vec3) -> None:
+        self.home_ned_m = home_ned_m
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self, dt_s: float, now_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3, yaw_rad: float,
+             on_ground: bool) -> Setpoint | None:
+        """Advance the mode by ``dt_s``; the vehicle's setpoint, or None for motors off."""
+        self._now_s, self._pos, self._vel, self._yaw = now_s, pos_ned_m, vel_ned_m_s, yaw_rad
+        self._on_ground = on_ground
+        if not self.armed:
+            return None
+        if self.mode in (Mode.LAND, Mode.RTL) and not self.flying:
+            self.disarm(False, "landed")
+            return None
+        self._update_mode(dt_s)
+        if self.flying:
+            self._detect_landing(dt_s)
+        if not self.flying:
+            if self.armed:
+                self._idle_s += dt_s
+                delay = self.nav.disarm_delay_s
+                if delay > 0.0 and self._idle_s >= delay:
+                    self.disarm(False, "idle on the ground")
+            return None
+        self._idle_s = 0.0
+        t = self.target
+        t.advance(dt_s, pos_ned_m, yaw_rad)
+        if self.takeoff_active and abs(pos_ned_m[2] - t.pos[2]) < TAKEOFF_DONE_M:
+            self.takeoff_active = False
+            self.notify(mavlink.MAV_SEVERITY_INFO, "Takeoff complete")
+        return t.setpoint()
+
+    def _detect_landing(self, dt_s: float) -> None:
+        if self._on_ground and not self.takeoff_active and self.target.pos[2] > -NEAR_GROUND_M:
+            self._ground_s += dt_s
+        else:
+            self._ground_s = 0.0
+        if self._ground_s >= LAND_DETECT_S:
+            self.flying, self._ground_s, self._idle_s = False, 0.0, 0.0
+            self.target.hold(self._pos, self._yaw)
+            self.notify(mavlink.MAV_SEVERITY_INFO, "Landed")
+            if self.mode in (Mode.LAND, Mode.RTL):
+                self.disarm(False, "landed")
+
+    # ------------------------------------------------------------------ per-mode logic
+
+    def _enter(self, mode: Mode) -> None:
+        g = self.config.guidance
+        self.mode, self.rtl_stage, self.takeoff_active = mode, "", False
+        pos, yaw = self._pos, self._yaw
+        if mode == Mode.BRAKE:
+            pos = stopping_point(pos, self._vel, g.accel_xy_max_m_s2, g.accel_z_max_m_s2)
+        self.target.hold(pos, yaw)
+        if mode == Mode.RTL:
+            self.rtl_stage = "climb"
+            self.target.pos[2] = min(pos[2], self.home_ned_m[2] - self.rtl_alt_m())
+        elif mode == Mode.LAND:
+            self._descend()
+
+    def rtl_alt_m(self) -> float:
+        """RTL_ALT, kept below the fence ceiling (:attr:`rtl_ceiling_m`, set by the autopilot)."""
+        return min(self.nav.rtl_alt_m, self.rtl_ceiling_m)
+
+    def _descend(self) -> None:
+        t, g = self.target, self.config.guidance
+        height = -self._pos[2]
+        t.carrot[2] = True
+        t.vel[2] = g.speed_down_max_m_s if height > LAND_FAST_ABOVE_M else self.nav.land_speed_m_s
+
+    def _update_mode(self, dt_s: float) -> None:
+        mode, t = self.mode, self.target
+        if mode == Mode.GUIDED:
+            if self._now_s > self._vel_until_s and (any(t.carrot) or t.yaw_carrot):
+                t.stop_carrots()
+        elif mode in STICK_MODES:
+            self._fly_sticks()
+        elif mode == Mode.LAND:
+            if self.flying:
+                self._descend()
+        elif mode == Mode.RTL and self.flying:
+            self._fly_rtl()
+
+    def _fly_sticks(self) -> None:
+        g, t = self.config.guidance, self.target
+        x, y, z, r = self._sticks if self._now_s <= self._sticks_until_s else (0.0, 0.0, 0.0, 0.0)
+        if not self.flying:
+            if z > 0.2 and self.armed:
+                self.flying, self._ground_s = True, 0.0
+                t.hold(self._pos, self._yaw)
+            else:
+                return
+        cy, sy = math.cos(self._yaw), math.sin(self._yaw)
+        vn = (cy * x - sy * y) * g.speed_xy_max_m_s
+        ve = (sy * x + cy * y) * g.speed_xy_max_m_s
+        if self.mode == Mode.ALT_HOLD:  # the horizontal position is not held: the target
+            t.pos[0], t.pos[1] = self._pos[0], self._pos[1]  # rides with the vehicle, which
+            if vn == 0.0 and ve == 0.0:                      # coasts to a stop when centred
+                vn, ve = self._vel[0] * ALT_HOLD_COAST, self._vel[1] * ALT_HOLD_COAST
+            t.vel[0], t.vel[1] = vn, ve
+            t.carrot[0] = t.carrot[1] = False
+        else:
+            for i, v in ((0, vn), (1, ve)):
+                if v != 0.0:
+                    t.vel[i], t.carrot[i] = v, True
+                elif t.carrot[i]:
+                    t.vel[i], t.carrot[i] = 0.0, False
+        if z != 0.0:
+            t.vel[2] = -z * (g.speed_up_max_m_s if z > 0 else g.speed_down_max_m_s)
+            t.carrot[2] = True
+        elif t.carrot[2]:
+            t.vel[2], t.carrot[2] = 0.0, False
+        if r != 0.0:
+            t.yaw_rate, t.yaw_carrot = r * g.yaw_rate_max_rad_s, True
+        elif t.yaw_carrot:
+            t.yaw_rate, t.yaw_carrot = 0.0, False
+
+    def _fly_rtl(self) -> None:
+        t, home = self.target, self.home_ned_m
+        if self.rtl_stage == "climb" and self._pos[2] <= t.pos[2] + RTL_CLIMB_DONE_M:
+            self.rtl_stage = "return"
+            t.pos[0], t.pos[1] = home[0], home[1]
+        elif self.rtl_stage == "return":
+            dist = math.hypot(self._pos[0] - home[0], self._pos[1] - home[1])
+            if dist < RTL_HOME_M and math.hypot(self._vel[0], self._vel[1]) < 0.5:
+                self.rtl_stage = "land"
+        if self.rtl_stage == "land":
+            self._descend()
+
+
+def prearm_failures(mode: int, on_ground: bool, healthy: bool, config: Config,
+                    battery_low: bool, extra: list[str]) -> list[str]:
+    """Why arming would be refused now (empty: ready). ``extra`` adds other modules' reasons."""
+    out = []
+    if mode not in ARMABLE:
+        out.append(f"Mode {mode_name(mode)} not armable")
+    if not on_ground:
+        out.append("Not landed")
+    if not healthy:
+        out.append("State not healthy (NaN guard)")
+    a, r = config.airframe, config.rotor
+    max_thrust = len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2
+    if max_thrust < 1.2 * a.mass_kg * a.gravity_m_s2:
+        out.append(f"Thrust/weight {max_thrust / (a.mass_kg * a.gravity_m_s2):.2f} < 1.2")
+    if battery_low:
+        out.append("Battery low")
+    return out + extra

@@ -1,0 +1,444 @@
+"""The one parameter registry: MAVLink names <-> fields of the configuration tree.
+
+The tree is :class:`Tree` = the flight core's :class:`~mavhexa.params.Config` plus the
+autopilot's own :class:`AutopilotSettings`. Every MAVLink parameter (at most 16 characters)
+is one scalar field, or one component of a vector field, found by its dotted path. Ranges,
+units and documentation come from the fields' :func:`~mavhexa.params.spec` metadata; a
+``scale`` converts SI field values into ArduPilot's units where a parameter shares an
+ArduPilot name (RTL_ALT in cm, LAND_SPEED in cm/s) and angles into degrees. A string choice
+field is an integer parameter indexing its choices.
+
+A change is validated twice (the parameter's range here, then the dataclass itself) and
+refused with a :class:`ParamError` whose message names the parameter; the tree is never left
+half-changed. :class:`ParamService` speaks the PARAM_* protocol over it. :func:`save_file` /
+:func:`load_file` persist values in MAVProxy's "NAME VALUE" format, atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.autopilot.battery import BatteryParams
+from mavhexa.autopilot.failsafe import FailsafeParams
+from mavhexa.autopilot.modes import NavParams
+from mavhexa.params import Config, ConfigError, Params, read_toml, spec
+
+NAME_MAX = 16
+DEG = 180.0 / math.pi
+PARAMS_PER_TICK = 10   # PARAM_VALUEs sent per tick while answering PARAM_REQUEST_LIST
+NUMERIC_TYPES = frozenset(range(mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_REAL64 + 1))
+
+
+class ParamError(ValueError):
+    """A parameter change was refused; the message says why (for a STATUSTEXT)."""
+
+
+@dataclass(frozen=True)
+class SimFaults(Params):
+    """Injected faults."""
+
+    engine_fail_mask: int = spec(0, 0, 63, doc="bit i stops motor i+1")
+    fail_reallocate: int = spec(1, 0, 1, doc="1: the mixer knows about failed rotors")
+
+
+@dataclass(frozen=True)
+class AutopilotSettings(Params):
+    """The autopilot's settings beside the flight core's Config ([autopilot] in a TOML file)."""
+
+    nav: NavParams = field(default_factory=NavParams)
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    battery: BatteryParams = field(default_factory=BatteryParams)
+    faults: SimFaults = field(default_factory=SimFaults)
+
+
+@dataclass(frozen=True)
+class Tree:
+    """Everything a parameter can name."""
+
+    config: Config = field(default_factory=Config)
+    settings: AutopilotSettings = field(default_factory=AutopilotSettings)
+
+
+def load_tree(path: str | Path) -> Tree:
+    """Read a TOML file: the Config tables plus an optional [autopilot] table."""
+    data = read_toml(path)
+    autopilot = data.pop("autopilot", {})
+    try:
+        return Tree(Config.from_dict(data), AutopilotSettings.from_dict(autopilot, "autopilot."))
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+# --------------------------------------------------------------------------- definitions
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    """One MAVLink parameter: its field, and how its value maps onto the wire."""
+
+    name: str
+    path: tuple[str, ...]        # attribute names from the Tree
+    item: int | None             # index into a vector field, or None
+    field: dataclasses.Field
+    scale: float                 # wire value = field value * scale
+    unit: str
+    lo: float | None             # wire units
+    hi: float | None
+    choices: tuple[str, ...] | None
+    integer: bool
+    doc: str
+
+    @property
+    def mav_type(self) -> int:
+        return mavlink.MAV_PARAM_TYPE_INT32 if self.integer else mavlink.MAV_PARAM_TYPE_REAL32
+
+    def allowed(self) -> str:
+        if self.choices:
+            return ", ".join(f"{i} {c}" for i, c in enumerate(self.choices))
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"[{lo}, {hi}] {self.unit}".strip()
+
+
+def _walk(tree: Tree, path: tuple[str, ...]) -> Any:
+    obj: Any = tree
+    for name in path:
+        obj = getattr(obj, name)
+    return obj
+
+
+def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
+           lo: float | None = None, hi: float | None = None, doc: str = "") -> ParamDef:
+    """A ParamDef for the field at ``dotted`` ("config.smc.x.lam", "config.environment.force_ned_n[1]")."""
+    if len(name) > NAME_MAX:
+        raise ValueError(f"parameter name {name!r} is longer than {NAME_MAX}")
+    item = None
+    if dotted.endswith("]"):
+        dotted, _, index = dotted[:-1].partition("[")
+        item = int(index)
+    path = tuple(dotted.split("."))
+    parent = _walk(Tree(), path[:-1])
+    f = {x.name: x for x in dataclasses.fields(parent)}[path[-1]]
+    md = f.metadata
+    choices = md.get("choices")
+    integer = bool(choices) or (isinstance(f.default, int) and not isinstance(f.default, bool))
+    if lo is None and md.get("lo") is not None:
+        lo = md["lo"] * scale
+    if hi is None and md.get("hi") is not None:
+        hi = md["hi"] * scale
+    if choices:
+        lo, hi = 0, len(choices) - 1
+    return ParamDef(name, path, item, f, scale, md.get("unit", "") if unit is None else unit,
+                    lo, hi, choices, integer, doc or md.get("doc", ""))
+
+
+def _definitions() -> tuple[ParamDef, ...]:
+    d: list[ParamDef] = []
+    af = "config.airframe."
+    for name, key in (("SIM_MASS", "mass_kg"), ("SIM_GRAVITY", "gravity_m_s2"), ("SIM_ARM", "arm_m"),
+                      ("SIM_IXX", "ixx_kg_m2"), ("SIM_IYY", "iyy_kg_m2"), ("SIM_IZZ", "izz_kg_m2"),
+                      ("SIM_BLADE_R", "blade_radius_m"), ("SIM_DISC_AREA", "disc_area_m2"),
+                      ("SIM_DRAG", "drag_n_s_m"), ("SIM_ROT_DAMP", "damping_nm_s_rad"),
+                      ("SIM_CT", "thrust_coeff"), ("SIM_CQ", "torque_coeff"),
+                      ("SIM_RHO", "air_density_kg_m3")):
+        d.append(define(name, af + key))
+    for name, key in (("SIM_MOT_J", "inertia_kg_m2"), ("SIM_MOT_TAU", "time_constant_s"),
+                      ("SIM_MOT_WMAX", "omega_max_rad_s"), ("SIM_MOT_WMIN", "omega_min_rad_s")):
+        d.append(define(name, "config.rotor." + key))
+    smc_doc = {"lam": "sliding surface slope lambda", "k": "reaching gain k",
+               "phi": "boundary layer width Phi"}
+    for axis in ("x", "y", "z", "roll", "pitch", "yaw"):
+        for gain in ("lam", "k", "phi"):
+            d.append(define(f"SMC_{axis.upper()}_{gain.upper()}", f"config.smc.{axis}.{gain}",
+                            doc=f"SMC {axis} axis: {smc_doc[gain]}"))
+    d.append(define("SMC_SWITCH", "config.smc.switching"))
+    d.append(define("SMC_FF", "config.smc.feedforward"))
+    d.append(define("SMC_OBS_LIN", "config.smc.observer_lin_rad_s"))
+    d.append(define("SMC_OBS_ANG", "config.smc.observer_ang_rad_s"))
+    for prefix, stage in (("PSC_POSXY", "pos_xy"), ("PSC_VELXY", "vel_xy"), ("PSC_POSZ", "pos_z"),
+                          ("PSC_VELZ", "vel_z"), ("ATC_ANG_RP", "angle_rp"),
+                          ("ATC_ANG_YAW", "angle_yaw"), ("ATC_RAT_RP", "rate_rp"),
+                          ("ATC_RAT_YAW", "rate_yaw")):
+        for gain in ("p", "i", "d", "imax"):
+            d.append(define(f"{prefix}_{gain.upper()}", f"config.pid.{stage}.{gain}",
+                            doc=f"PID baseline, {stage.replace('_', ' ')} stage: "
+                                + ("integrator limit" if gain == "imax" else f"{gain.upper()} gain")))
+    g = "config.guidance."
+    d += [define("GDN_TILT_MAX", g + "tilt_max_rad", DEG, "deg"),
+          define("GDN_SPD_XY", g + "speed_xy_max_m_s"), define("GDN_SPD_UP", g + "speed_up_max_m_s"),
+          define("GDN_SPD_DN", g + "speed_down_max_m_s"), define("GDN_ACC_XY", g + "accel_xy_max_m_s2"),
+          define("GDN_ACC_Z", g + "accel_z_max_m_s2"),
+          define("GDN_YAW_RATE", g + "yaw_rate_max_rad_s", DEG, "deg/s"),
+          define("GDN_YAW_ACC", g + "yaw_accel_max_rad_s2", DEG, "deg/s^2"),
+          define("GDN_POS_GAIN", g + "pos_gain_1_s"), define("GDN_YAW_GAIN", g + "yaw_gain_1_s"),
+          define("GDN_ATT_FILT", g + "attitude_filter_rad_s")]
+    e = "config.environment."
+    d += [define("SIM_WIND_SPD", e + "wind_speed_m_s"),
+          define("SIM_WIND_DIR", e + "wind_from_rad", DEG, "deg", doc="direction the wind blows from"),
+          define("SIM_WIND_UP", e + "wind_up_m_s"),
+          define("SIM_WIND_TURB", e + "turbulence_w20_m_s", doc="Dryden W20; 0 = no turbulence"),
+          define("SIM_TURB_VMIN", e + "turbulence_min_airspeed_m_s")]
+    # the limits mirror EnvironmentParams' vector3 checks, which stay the authority
+    for i, axis in enumerate("NED"):
+        d.append(define(f"SIM_DIST_F{axis}", f"{e}force_ned_n[{i}]", unit="N", lo=-1000.0, hi=1000.0,
+                        doc=f"constant disturbance force, {axis} component"))
+    for i, axis in enumerate("NED"):
+        d.append(define(f"SIM_DIST_M{axis}", f"{e}moment_ned_nm[{i}]", unit="N m", lo=-100.0, hi=100.0,
+                        doc=f"constant disturbance moment about the {axis} axis"))
+    s = "settings."
+    d += [define("SIM_ENGINE_FAIL", s + "faults.engine_fail_mask"),
+          define("SIM_FAIL_REALLOC", s + "faults.fail_reallocate"),
+          define("RTL_ALT", s + "nav.rtl_alt_m", 100.0, "cm"),
+          define("LAND_SPEED", s + "nav.land_speed_m_s", 100.0, "cm/s"),
+          define("DISARM_DELAY", s + "nav.disarm_delay_s"),
+          define("ARMING_CHECK", s + "nav.arming_check"),
+          define("GUID_DIST_MAX", s + "nav.max_dist_m"),
+          define("RC_OVERRIDE_TIME", s + "nav.stick_timeout_s"),
+          define("FS_GCS_ENABLE", s + "failsafe.gcs_enable"),
+          define("FS_GCS_TIMEOUT", s + "failsafe.gcs_timeout_s"),
+          define("FENCE_ENABLE", s + "failsafe.fence_enable"),
+          define("FENCE_ALT_MAX", s + "failsafe.fence_alt_max_m"),
+          define("FENCE_ACTION", s + "failsafe.fence_action")]
+    b = s + "battery."
+    d += [define("BATT_CAPACITY", b + "capacity_mah"), define("BATT_LOW_VOLT", b + "low_volt"),
+          define("BATT_LOW_MAH", b + "low_mah"), define("BATT_CRT_VOLT", b + "crit_volt"),
+          define("BATT_CRT_MAH", b + "crit_mah"), define("BATT_LOW_TIMER", b + "low_timer_s"),
+          define("BATT_FS_LOW_ACT", b + "low_action"), define("BATT_FS_CRT_ACT", b + "crit_action"),
+          define("SIM_BATT_CELLS", b + "cells"), define("SIM_BATT_VFULL", b + "cell_full_v"),
+          define("SIM_BATT_VEMPTY", b + "cell_empty_v"), define("SIM_BATT_RES", b + "resistance_ohm"),
+          define("SIM_BATT_EFF", b + "efficiency"), define("SIM_BATT_AUX_A", b + "avionics_a")]
+    return tuple(sorted(d, key=lambda p: p.name))
+
+
+DEFINITIONS = _definitions()
+
+
+class ParamRegistry:
+    """Name <-> index <-> field, with get and (validated) set on a Tree."""
+
+    def __init__(self, defs: tuple[ParamDef, ...] = DEFINITIONS) -> None:
+        self.defs = defs
+        self.index = {p.name: i for i, p in enumerate(defs)}
+        if len(self.index) != len(defs):
+            raise ValueError("duplicate parameter names")
+
+    def __len__(self) -> int:
+        return len(self.defs)
+
+    def get(self, tree: Tree, name: str) -> float:
+        """The wire value of ``name``."""
+        p = self.defs[self.index[name]]
+        v = _walk(tree, p.path)
+        if p.item is not None:
+            v = v[p.item]
+        if p.choices:
+            return float(p.choices.index(v))
+        return float(v) * p.scale
+
+    def values(self, tree: Tree) -> dict[str, float]:
+        return {p.name: self.get(tree, p.name) for p in self.defs}
+
+    def set(self, tree: Tree, name: str, value: float) -> Tree:
+        """A new Tree with ``name`` = ``value`` (wire units); ParamError if refused."""
+        if name not in self.index:
+            raise ParamError(f"unknown parameter {name}")
+        p = self.defs[self.index[name]]
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            raise ParamError(f"{name} = {value!r} refused: not a finite number")
+        if (p.lo is not None and value < p.lo) or (p.hi is not None and value > p.hi):
+            raise ParamError(f"{name} = {value:g} refused: allowed {p.allowed()}")
+        if p.integer:
+            if value != round(value):
+                raise ParamError(f"{name} = {value:g} refused: must be an integer")
+            new: Any = p.choices[int(round(value))] if p.choices else int(round(value))
+        else:
+            new = float(value) / p.scale
+        if p.item is not None:
+            old = list(_walk(tree, p.path))
+            old[p.item] = new
+            new = tuple(old)
+        try:
+            return _replace(tree, p.path, new)
+        except ConfigError as exc:
+            raise ParamError(f"{name} = {value:g} refused: {exc}") from None
+
+    def value_message(self, tree: Tree, index: int) -> mavlink.MAVLink_param_value_message:
+        p = self.defs[index]
+        return mavlink.MAVLink_param_value_message(p.name.encode(), self.get(tree, p.name),
+                                                   p.mav_type, len(self.defs), index)
+
+
+def _replace(obj: Any, path: tuple[str, ...], value: Any) -> Any:
+    if not path:
+        return value
+    child = _replace(getattr(obj, path[0]), path[1:], value)
+    return dataclasses.replace(obj, **{path[0]: child})
+
+
+# --------------------------------------------------------------------------- protocol
+
+Peer = Any
+Out = tuple[Any, Any]
+
+
+class ParamService:
+    """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET over a registry.
+
+    ``get_tree`` and ``apply`` read and replace the live tree; ``notify(severity, text)``
+    reports refusals; ``persist(values)`` (optional) is called after every accepted change.
+    """
+
+    def __init__(self, registry: ParamRegistry, get_tree: Callable[[], Tree],
+                 apply: Callable[[Tree], None], notify: Callable[[int, str], None],
+                 persist: Callable[[dict[str, float]], None] | None = None) -> None:
+        self.registry, self._get, self._apply, self._notify = registry, get_tree, apply, notify
+        self.persist = persist
+        self._queues: dict[Peer, deque[int]] = {}
+
+    def request_list(self, peer: Peer) -> None:
+        """Queue every parameter for ``peer`` (sent PARAMS_PER_TICK at a time by :meth:`drain`)."""
+        self._queues[peer] = deque(range(len(self.registry)))
+
+    def drain(self) -> list[Out]:
+        out: list[Out] = []
+        if not self._queues:
+            return out
+        tree = self._get()
+        for peer in list(self._queues):
+            q = self._queues[peer]
+            for _ in range(min(PARAMS_PER_TICK, len(q))):
+                out.append((peer, self.registry.value_message(tree, q.popleft())))
+            if not q:
+                del self._queues[peer]
+        return out
+
+    def forget(self, peer: Peer) -> None:
+        self._queues.pop(peer, None)
+
+    def request_read(self, msg, peer: Peer) -> list[Out]:
+        reg = self.registry
+        if msg.param_index >= 0:
+            index = msg.param_index if msg.param_index < len(reg) else None
+        else:
+            index = reg.index.get(_name(msg.param_id))
+        if index is None:
+            return []
+        return [(peer, reg.value_message(self._get(), index))]
+
+    def set(self, msg, peer: Peer) -> list[Out]:
+        """Apply a PARAM_SET; answer with PARAM_VALUE (the new value to all, or the old one to
+        the sender when refused, plus a STATUSTEXT)."""
+        reg, name = self.registry, _name(msg.param_id)
+        if name not in reg.index:
+            self._notify(mavlink.MAV_SEVERITY_WARNING, f"PARAM_SET: unknown parameter {name}")
+            return []
+        index = reg.index[name]
+        tree = self._get()
+        try:
+            if msg.param_type not in NUMERIC_TYPES:
+                raise ParamError(f"{name} refused: param_type {msg.param_type} is not numeric")
+            new = reg.set(tree, name, msg.param_value)
+            self._apply(new)
+        except (ParamError, ValueError) as exc:
+            self._notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
+            return [(peer, reg.value_message(self._get(), index))]
+        if self.persist is not None:
+            self.persist(reg.values(new))
+        return [(None, reg.value_message(new, index))]
+
+
+def _name(param_id: Any) -> str:
+    if isinstance(param_id, bytes):
+        param_id = param_id.decode("ascii", "replace")
+    return str(param_id).split("\0", 1)[0].strip()
+
+
+# --------------------------------------------------------------------------- persistence
+
+
+def save_file(path: str | os.PathLike, values: dict[str, float]) -> None:
+    """Write ``NAME VALUE`` lines atomically: a temporary file, fsync, rename, fsync the folder."""
+    path = Path(path)
+    text = "".join(f"{name} {value:.9g}\n" for name, value in sorted(values.items()))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent or ".", os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def load_file(path: str | os.PathLike) -> list[tuple[int, str, float]]:
+    """(line number, name, value) of a parameter file: ``NAME VALUE`` or ``NAME,VALUE`` lines,
+    ``#`` comments. ConfigError on a line that is neither."""
+    out = []
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"cannot read params {path}: {exc.strerror}") from None
+    for n, line in enumerate(lines, 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            if len(parts) < 2:
+                raise ValueError
+            out.append((n, parts[0], float(parts[1])))
+        except ValueError:
+            raise ConfigError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
+    return out
+
+
+def apply_file(registry: ParamRegistry, tree: Tree, path: str | os.PathLike
+               ) -> tuple[Tree, list[str]]:
+    """The tree with a parameter file's values; (tree, names not known). ConfigError on a bad value."""
+    unknown = []
+    for n, name, value in load_file(path):
+        if name not in registry.index:
+            unknown.append(name)
+            continue
+        try:
+            tree = registry.set(tree, name, value)
+        except ParamError as exc:
+            raise ConfigError(f"{path}:{n}: {exc}") from None
+    return tree, unknown
+
+
+# --------------------------------------------------------------------------- documentation
+
+
+def markdown_table(registry: ParamRegistry | None = None) -> str:
+    """The parameter table of docs/mavlink.md (``python3 -m mavhexa.autopilot.params``)."""
+    reg = registry or ParamRegistry()
+    tree = Tree()
+    rows = ["| name | default | range | field | meaning |", "| --- | --- | --- | --- | --- |"]
+    for p in reg.defs:
+        where = ".".join(p.path[1:]) + (f"[{p.item}]" if p.item is not None else "")
+        scale = f" x {p.scale:g}" if p.scale != 1.0 else ""
+        rows.append(f"| `{p.name}` | {reg.get(tree, p.name):.6g} | {p.allowed()} | "
+                    f"`{p.path[0]}.{where}`{scale} | {p.doc} |")
+    return "\n".join(rows) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_table(), end="")

@@ -1,0 +1,313 @@
+"""The asyncio shell: a fixed-rate scheduler on the monotonic clock, and the datagram plumbing.
+
+Tick k of the run is due at ``t0 + k * dt / speedup`` on the monotonic clock, so the pace
+never drifts. A tick that starts more than one period (plus the event loop's 1 ms timer
+resolution) after its due time is *late*: it runs anyway (ticks are caught up, not dropped)
+and is counted. If the vehicle falls more than
+:data:`SLIP_AFTER_S` of wall time behind (a speed-up the CPU cannot keep), the schedule is
+moved forward instead and the skipped wall time is counted as a *slip*; simulation time never
+jumps. ``speedup = inf`` runs as fast as the CPU allows.
+
+Before each tick at most :data:`INPUT_PER_TICK` datagrams are decoded and handled, so a flood
+cannot starve the physics; the rest wait in the link's bounded inbox. A datagram that arrives
+while the loop waits for the next tick is handled at once (within the same bound), so a
+command is answered without waiting for a tick.
+
+This is the only module that reads a clock. It does not care which Vehicle the autopilot
+flies (the pure-Python one or ``mavhexa.fast``'s). :class:`SimControl` gives the dashboard
+(``mavhexa.web``) its view of the running simulator: signals, status, parameters, pause,
+reset, gusts and rotor failures.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+import sys
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.autopilot.autopilot import Autopilot
+from mavhexa.link.codec import CodecStats, PeerCodec
+from mavhexa.link.tlog import TlogWriter
+from mavhexa.link.udp import UdpLink
+from mavhexa.vehicle import Vehicle
+
+INPUT_PER_TICK = 32      # datagrams handled before each tick, at most
+SLIP_AFTER_S = 0.5       # this far behind schedule (wall time), the schedule slips
+BATCH_WALL_S = 0.001     # at most this long stepping before the loop gets to read sockets
+ERRORS_KEPT = 20000      # tick-time errors kept for percentiles
+RTF_WINDOW_S = 1.0       # wall time over which the real-time factor is measured
+PAUSED_POLL_S = 0.01     # while paused: how often the loop reads the sockets
+TIMER_RESOLUTION_S = 0.001  # epoll waits whole milliseconds
+
+Peer = tuple[int, tuple[str, int]]  # (link index, address)
+
+
+def vehicle_factory() -> Callable[..., Any]:
+    """``mavhexa.fast.make_vehicle`` when it is there, else the pure-Python Vehicle."""
+    try:
+        from mavhexa.fast import make_vehicle  # type: ignore[import-not-found]
+    except ImportError:
+        return Vehicle
+    return make_vehicle
+
+
+@dataclass
+class RuntimeStats:
+    """What the scheduler and the links did."""
+
+    ticks: int = 0
+    late_ticks: int = 0           # started more than one period after their due time
+    slips: int = 0                # times the schedule was moved forward
+    slipped_s: float = 0.0        # wall time given up by those moves
+    datagrams: int = 0
+    tick_errors_s: deque = field(default_factory=lambda: deque(maxlen=ERRORS_KEPT))
+    wall_s: float = 0.0
+    rtf: float = 0.0              # simulated seconds per wall second, over the last RTF_WINDOW_S
+
+    def summary(self, codecs: list[CodecStats], sim_s: float, links: list[UdpLink]) -> str:
+        malformed = sum(c.malformed for c in codecs)
+        unknown = sum(c.unknown for c in codecs)
+        dropped = sum(link.rx_dropped for link in links)
+        rtf = sim_s / self.wall_s if self.wall_s > 0 else 0.0
+        return (f"{sim_s:.1f} s simulated in {self.wall_s:.1f} s ({rtf:.1f}x), {self.ticks} ticks, "
+                f"{self.late_ticks} late, {self.slips} slips; {self.datagrams} datagrams in, "
+                f"{malformed} malformed, {unknown} unknown, {dropped} dropped")
+
+
+class Runtime:
+    """Runs an Autopilot against UDP links until ``stop`` is set (or ``duration_s`` simulated)."""
+
+    def __init__(self, autopilot: Autopilot, links: list[UdpLink], rate_hz: float,
+                 speedup: float = 1.0, tlog: TlogWriter | None = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 epoch: Callable[[], float] = time.time) -> None:
+        if not rate_hz > 0 or not speedup > 0:
+            raise ValueError("rate_hz and speedup must be > 0")
+        self.ap, self.links, self.tlog = autopilot, links, tlog
+        self.dt_s = 1.0 / rate_hz
+        self.speedup = speedup
+        self._clock = clock
+        self._epoch_us = int(epoch() * 1e6)
+        self.codecs: dict[Peer, PeerCodec] = {}
+        self._log_codec = PeerCodec(autopilot.sysid, autopilot.compid)
+        self.stats = RuntimeStats()
+        self._next_link = 0
+        self.paused = False
+        self._wake_pending = False
+        self.on_tick: list[Callable[[float], None]] = []  # called with the simulation time
+
+    # ------------------------------------------------------------------ running
+
+    async def run(self, stop: asyncio.Event, duration_s: float | None = None) -> None:
+        """Tick at the configured pace until ``stop`` is set or ``duration_s`` is simulated."""
+        loop = asyncio.get_running_loop()
+        for i, link in enumerate(self.links):
+            if link.fixed is not None:
+                self._add_peer((i, link.fixed))
+            link.on_datagram = lambda: self._wake(loop)
+        period = self.dt_s / self.speedup if math.isfinite(self.speedup) else 0.0
+        clock, stats = self._clock, self.stats
+        start = t0 = clock()
+        rtf_wall, rtf_sim = start, self.ap.time_s
+        n = 0
+        end_tick = math.inf if duration_s is None else round(duration_s / self.dt_s)
+        try:
+            while not stop.is_set() and n < end_tick:
+                now = clock()
+                if now - rtf_wall >= RTF_WINDOW_S:
+                    stats.rtf = max(self.ap.time_s - rtf_sim, 0.0) / (now - rtf_wall)
+                    rtf_wall, rtf_sim = now, self.ap.time_s
+                if self.paused:  # answer messages, do not tick; resume without a catch-up
+                    self._pump()
+                    await asyncio.sleep(PAUSED_POLL_S)
+                    t0 = clock() - n * period
+                    continue
+                if period > 0.0:
+                    behind = int((now - t0) / period) + 1 - n
+                    if behind <= 0:
+                        await asyncio.sleep(t0 + n * period - now)
+                        continue
+                    if behind * period > SLIP_AFTER_S:
+                        skip = behind - 1
+                        t0 += skip * period
+                        stats.slips += 1
+                        stats.slipped_s += skip * period
+                else:
+                    behind = math.inf
+                batch_end = now + BATCH_WALL_S
+                while behind > 0 and n < end_tick and not self.paused:
+                    due = t0 + n * period
+                    if period > 0.0:
+                        err = now - due
+                        stats.tick_errors_s.append(err)
+                        if err > period + TIMER_RESOLUTION_S:
+                            stats.late_ticks += 1
+                    self._pump()
+                    self._send(self.ap.tick(self.dt_s))
+                    if self.on_tick:
+                        self._run_hooks()
+                    n += 1
+                    stats.ticks += 1
+                    behind -= 1
+                    now = clock()
+                    if now >= batch_end:
+                        break
+                await asyncio.sleep(0)
+        finally:
+            stats.wall_s = clock() - start
+            for link in self.links:
+                link.on_datagram = None
+
+    def _wake(self, loop: asyncio.AbstractEventLoop) -> None:
+        """A datagram arrived: handle the inbox as soon as the loop is free (once per burst)."""
+        if not self._wake_pending:
+            self._wake_pending = True
+            loop.call_soon(self._pump_now)
+
+    def _pump_now(self) -> None:
+        self._wake_pending = False
+        self._pump()
+
+    def _run_hooks(self) -> None:
+        """Per-tick hooks (the dashboard); one that raises is reported once and dropped, so a
+        viewer's bug never stops the vehicle."""
+        for hook in list(self.on_tick):
+            try:
+                hook(self.ap.time_s)
+            except Exception as exc:  # noqa: BLE001 - isolate the vehicle from its viewers
+                self.on_tick.remove(hook)
+                print(f"mavhexa: {getattr(hook, '__qualname__', hook)} failed and is off: "
+                      f"{type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+
+    # ------------------------------------------------------------------ datagrams
+
+    def _add_peer(self, peer: Peer) -> None:
+        self.codecs[peer] = PeerCodec(self.ap.sysid, self.ap.compid)
+        self.ap.connect(peer)
+
+    def _pump(self) -> None:
+        """Handle up to INPUT_PER_TICK queued datagrams, taking the links in turn."""
+        links, budget = self.links, INPUT_PER_TICK
+        idle = 0
+        while budget > 0 and idle < len(links):
+            i = self._next_link = (self._next_link + 1) % len(links)
+            link = links[i]
+            if not link.inbox:
+                idle += 1
+                continue
+            idle = 0
+            data, addr = link.inbox.popleft()
+            budget -= 1
+            self._datagram(i, link, data, addr)
+
+    def _datagram(self, i: int, link: UdpLink, data: bytes, addr: tuple[str, int]) -> None:
+        self.stats.datagrams += 1
+        peer = (i, addr)
+        new, evicted = link.heard(addr)
+        if evicted is not None:
+            self.codecs.pop((i, evicted), None)
+            self.ap.disconnect((i, evicted))
+        if new or peer not in self.codecs:
+            self._add_peer(peer)
+        codec = self.codecs[peer]
+        for msg in codec.decode(data):
+            if self.tlog is not None:
+                self.tlog.write(self._stamp_us(), msg.get_msgbuf())
+            self._send(self.ap.handle(msg, peer))
+
+    def _send(self, out: list[tuple[Any, Any]]) -> None:
+        if not out:
+            return
+        logged: set[int] = set()
+        for peer, msg in out:
+            targets = self.codecs if peer is None else (peer,)
+            for target in targets:
+                codec = self.codecs.get(target)
+                if codec is None:
+                    continue
+                self.links[target[0]].send(codec.encode(msg), target[1])
+            if self.tlog is not None and id(msg) not in logged:
+                logged.add(id(msg))
+                self.tlog.write(self._stamp_us(), self._log_codec.encode(msg))
+
+    def _stamp_us(self) -> int:
+        """tlog time: the wall clock at the start plus simulation time."""
+        return self._epoch_us + int(self.ap.time_s * 1e6)
+
+    def codec_stats(self) -> list[CodecStats]:
+        return [c.stats for c in self.codecs.values()]
+
+
+class SimControl:
+    """The simulator as the dashboard sees it (``mavhexa.web.SimControl``), over a Runtime.
+
+    Parameter changes go through the autopilot's one registry: a GCS sees them as PARAM_VALUE
+    and they are saved to ``--params`` like a PARAM_SET.
+    """
+
+    GCS_SEEN_S = 5.0  # wall seconds: a GCS heartbeat this recent counts as connected
+
+    def __init__(self, runtime: Runtime, clock: Callable[[], float] = time.monotonic) -> None:
+        self.runtime, self._clock = runtime, clock
+        self._gcs_seen: tuple[float | None, float] = (None, -math.inf)
+
+    @property
+    def ap(self) -> Autopilot:
+        return self.runtime.ap
+
+    def signals(self):
+        sig = self.ap.signals()
+        if type(sig.on_ground) is not bool:  # mavhexa.fast hands out numpy booleans
+            sig = dataclasses.replace(sig, on_ground=bool(sig.on_ground))
+        return sig
+
+    def status(self) -> dict:
+        ap, stats = self.ap, self.runtime.stats
+        last, wall = self._gcs_seen
+        if ap.gcs_last_s != last:
+            self._gcs_seen = (ap.gcs_last_s, self._clock())
+        b = ap.battery.state
+        return {"mode": ap.modes.mode.name, "armed": ap.modes.armed,
+                "landed": ap.modes.landed_state() == mavlink.MAV_LANDED_STATE_ON_GROUND,
+                "battery_v": b.voltage_v, "battery_pct": 100.0 * b.remaining,
+                "gcs_connected": ap.gcs_last_s is not None
+                and self._clock() - self._gcs_seen[1] < self.GCS_SEEN_S,
+                "paused": self.runtime.paused, "tick_overruns": stats.late_ticks,
+                "ticks": stats.ticks, "rtf": stats.rtf}
+
+    def get_param(self, name: str) -> float:
+        if name not in self.ap.registry.index:
+            raise KeyError(name)
+        return self.ap.registry.get(self.ap.tree, name)
+
+    def set_param(self, name: str, value: float) -> str | None:
+        result, text = self.ap.set_param(name, value, persist=True)
+        return None if result == mavlink.MAV_RESULT_ACCEPTED else text
+
+    def command(self, action: str, **kwargs: Any) -> str | None:
+        if action in ("pause", "resume"):
+            self.runtime.paused = action == "pause"
+        elif action == "reset":
+            self.ap.reset()
+        elif action == "gust":
+            try:
+                self.ap.gust(kwargs["vector_ned_n"], kwargs["duration_s"])
+            except (KeyError, ValueError) as exc:
+                return str(exc)
+        elif action == "fail_rotor":
+            index = int(kwargs.get("index", -1))
+            return self.set_param("SIM_ENGINE_FAIL", 0 if index < 0 else 1 << index)
+        else:
+            return f"unknown action {action}"
+        return None
+
+    def add_param_listener(self, callback: Callable[[str, float], None]) -> None:
+        self.ap.param_listeners.append(callback)

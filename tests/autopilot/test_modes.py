@@ -1,0 +1,119 @@
+"""LOITER, ALT_HOLD, POSHOLD (sticks), BRAKE, landing and auto-disarm."""
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.autopilot.modes import Mode
+
+MODE, ARM = mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+
+def sticks(gcs, x=0, y=0, z=500, r=0, seconds=1.0, every=0.1):
+    """Hold MANUAL_CONTROL sticks for ``seconds`` (repeated like a joystick)."""
+    for _ in range(int(round(seconds / every))):
+        gcs.send(gcs.tx.manual_control_encode(1, x, y, z, r, 0))
+        gcs.run(every)
+
+
+def test_loiter_holds_position_and_heading_in_wind(gcs):
+    gcs.guided_takeoff(8.0)
+    gcs.command(MODE, 1, Mode.LOITER)
+    here = gcs.ap.position_ned_m()
+    gcs.ap.set_param("SIM_WIND_SPD", 6.0)
+    gcs.ap.set_param("SIM_WIND_DIR", 90.0)
+    gcs.run(15.0)
+    assert math.dist(gcs.ap.position_ned_m(), here) < 0.3
+    assert abs(gcs.ap.yaw_rad()) < 0.02
+
+
+def test_loiter_sticks_move_and_release_holds(gcs):
+    gcs.guided_takeoff(8.0)
+    gcs.command(MODE, 1, Mode.LOITER)
+    sticks(gcs, x=500, seconds=3.0)        # half forward: north at half GDN_SPD_XY
+    v = gcs.ap.signals().kin.vel_ned_m_s
+    assert v[0] == pytest.approx(4.0, abs=0.3) and abs(v[1]) < 0.1
+    gcs.run(8.0)                           # sticks time out: centred, it stops and holds
+    x = gcs.ap.position_ned_m()[0]
+    gcs.run(3.0)
+    assert gcs.ap.position_ned_m()[0] == pytest.approx(x, abs=0.05)
+
+
+def test_alt_hold_throttle_climbs_and_yaw_stick_turns(gcs):
+    gcs.command(MODE, 1, Mode.ALT_HOLD)
+    gcs.command(ARM, 1)
+    sticks(gcs, z=1000, seconds=3.0)       # full throttle lifts off and climbs at GDN_SPD_UP
+    assert -gcs.ap.position_ned_m()[2] > 5.0
+    h = -gcs.ap.position_ned_m()[2]
+    sticks(gcs, z=500, r=500, seconds=2.0)  # centre throttle: hold altitude; yaw right
+    assert -gcs.ap.position_ned_m()[2] == pytest.approx(h, abs=1.5)
+    assert gcs.ap.yaw_rad() > 0.8
+
+
+@pytest.mark.parametrize("mode,returns", [(Mode.LOITER, True), (Mode.ALT_HOLD, False)])
+def test_only_position_modes_return_after_a_push(gcs, mode, returns):
+    gcs.guided_takeoff(8.0)
+    gcs.command(MODE, 1, mode)
+    z = gcs.ap.position_ned_m()[2]
+    gcs.ap.set_param("SIM_DIST_FE", 20.0)  # a 20 N push east for 1 s
+    sticks(gcs, seconds=1.0)
+    gcs.ap.set_param("SIM_DIST_FE", 0.0)
+    for _ in range(10):
+        sticks(gcs, seconds=1.0)
+    pos = gcs.ap.position_ned_m()
+    assert abs(pos[1]) < 0.1 if returns else pos[1] > 1.0, pos
+    assert pos[2] == pytest.approx(z, abs=0.3)
+
+
+def test_poshold_rc_override_pitch_forward(gcs):
+    gcs.guided_takeoff(8.0)
+    gcs.command(MODE, 1, Mode.POSHOLD)
+    for _ in range(30):
+        gcs.send(gcs.tx.rc_channels_override_encode(1, 1, 1500, 1250, 1500, 1500, 0, 0, 0, 0))
+        gcs.run(0.1)
+    assert gcs.ap.signals().kin.vel_ned_m_s[0] == pytest.approx(4.0, abs=0.3)
+
+
+def test_brake_stops_quickly(gcs):
+    gcs.guided_takeoff(8.0)
+    gcs.send(gcs.tx.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED,
+                                                          0b110111111000, 100, 0, -8, 0, 0, 0, 0, 0, 0, 0, 0))
+    gcs.run(6.0)
+    v = gcs.ap.signals().kin.vel_ned_m_s[0]
+    x = gcs.ap.position_ned_m()[0]
+    assert v > 6.0
+    assert gcs.command(MODE, 1, Mode.BRAKE).result == 0
+    gcs.run(8.0)
+    stop = gcs.ap.position_ned_m()[0]
+    assert stop - x < v * v / (2 * 4.0) + 3.0   # about the stopping distance at GDN_ACC_XY
+    gcs.run(3.0)
+    assert gcs.ap.position_ned_m()[0] == pytest.approx(stop, abs=0.05)
+
+
+def test_idle_on_the_ground_disarms_after_delay(gcs):
+    gcs.ap.set_param("DISARM_DELAY", 5)
+    gcs.command(MODE, 1, Mode.GUIDED)
+    gcs.command(ARM, 1)
+    gcs.run(4.5)
+    assert gcs.ap.modes.armed
+    assert gcs.ap.signals().setpoint is None  # motors idle on the ground
+    gcs.run(1.0)
+    assert not gcs.ap.modes.armed
+
+
+def test_guided_landing_by_setpoint_then_disarm(gcs):
+    gcs.ap.set_param("DISARM_DELAY", 2)
+    gcs.guided_takeoff(3.0)
+    gcs.send(gcs.tx.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED,
+                                                          0b110111111000, 0, 0, 0.5, 0, 0, 0, 0, 0, 0, 0, 0))
+    gcs.run(15.0)
+    assert not gcs.ap.modes.armed and "Landed" in gcs.texts()
+
+
+def test_rtl_or_land_on_the_ground_disarms(gcs):
+    gcs.command(MODE, 1, Mode.GUIDED)
+    gcs.command(ARM, 1)
+    gcs.command(MODE, 1, Mode.RTL)
+    gcs.run(0.1)
+    assert not gcs.ap.modes.armed

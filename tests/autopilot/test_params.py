@@ -1,0 +1,168 @@
+"""The parameter registry, the PARAM_* protocol, live effect, refusals and persistence."""
+
+import math
+import os
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.autopilot.params import (DEFINITIONS, ParamError, ParamRegistry, Tree, apply_file,
+                                      load_file, load_tree, save_file)
+from mavhexa.params import ConfigError
+from tests.autopilot.conftest import Gcs
+
+REQUIRED = ["SMC_X_LAM", "SMC_X_K", "SMC_X_PHI", "SMC_YAW_PHI", "SMC_FF", "PSC_VELXY_P",
+            "ATC_RAT_RP_D", "SIM_MASS", "SIM_IXX", "SIM_WIND_SPD", "SIM_WIND_DIR", "SIM_WIND_TURB",
+            "SIM_DIST_FN", "SIM_DIST_MD", "SIM_ENGINE_FAIL", "FS_GCS_ENABLE", "FS_GCS_TIMEOUT",
+            "RTL_ALT", "FENCE_ALT_MAX", "BATT_LOW_VOLT", "BATT_FS_LOW_ACT", "ARMING_CHECK"]
+
+
+def test_registry_names():
+    reg = ParamRegistry()
+    names = [p.name for p in DEFINITIONS]
+    assert len(names) == len(set(names)) and all(len(n) <= 16 and n.isupper() for n in names)
+    assert set(REQUIRED) <= set(names)
+    for axis in ("X", "Y", "Z", "ROLL", "PITCH", "YAW"):
+        for g in ("LAM", "K", "PHI"):
+            assert f"SMC_{axis}_{g}" in reg.index
+
+
+def test_every_parameter_round_trips_its_own_value():
+    reg, tree = ParamRegistry(), Tree()
+    for p in reg.defs:
+        value = reg.get(tree, p.name)
+        assert reg.get(reg.set(tree, p.name, value), p.name) == pytest.approx(value)
+
+
+def test_units_at_the_boundary():
+    reg, tree = ParamRegistry(), Tree()
+    assert reg.get(tree, "RTL_ALT") == 1500.0  # cm, as ArduPilot
+    tree = reg.set(tree, "SIM_WIND_DIR", 90.0)  # degrees on the wire
+    assert tree.config.environment.wind_from_rad == pytest.approx(math.pi / 2)
+    tree = reg.set(tree, "SMC_FF", 1)
+    assert tree.config.smc.feedforward == "oracle"
+
+
+@pytest.mark.parametrize("name,value,why", [
+    ("SIM_MASS", 1000.0, "allowed"), ("SIM_MASS", math.nan, "finite"), ("SIM_WIND_SPD", math.inf, "finite"),
+    ("FS_GCS_ENABLE", 1.5, "integer"), ("SMC_FF", 3, "allowed"), ("SIM_DIST_FN", 5000.0, "allowed"),
+    ("NOT_A_PARAM", 1.0, "unknown")])
+def test_refusals(name, value, why):
+    with pytest.raises(ParamError, match=why):
+        ParamRegistry().set(Tree(), name, value)
+
+
+def param_set(gcs, name, value, ptype=mavlink.MAV_PARAM_TYPE_REAL32):
+    return gcs.send(gcs.tx.param_set_encode(1, 1, name.encode(), value, ptype))
+
+
+def test_request_list_count_and_index(gcs):
+    gcs.send(gcs.tx.param_request_list_encode(1, 1))
+    msgs = gcs.run(1.0)
+    values = [m for m in msgs if m.get_type() == "PARAM_VALUE"]
+    n = len(DEFINITIONS)
+    assert len(values) == n
+    assert {m.param_count for m in values} == {n}
+    assert sorted(m.param_index for m in values) == list(range(n))
+    by_name = {m.param_id: m for m in values}
+    assert by_name["ARMING_CHECK"].param_type == mavlink.MAV_PARAM_TYPE_INT32
+    assert by_name["SIM_MASS"].param_type == mavlink.MAV_PARAM_TYPE_REAL32
+
+
+def test_request_read_by_name_and_index(gcs):
+    r = gcs.send(gcs.tx.param_request_read_encode(1, 1, b"RTL_ALT", -1))
+    assert r[0].param_id == "RTL_ALT" and r[0].param_value == 1500.0
+    i = r[0].param_index
+    r = gcs.send(gcs.tx.param_request_read_encode(1, 1, b"", i))
+    assert r[0].param_id == "RTL_ALT"
+    assert gcs.send(gcs.tx.param_request_read_encode(1, 1, b"NOPE", -1)) == []
+
+
+def test_param_set_takes_effect_live(gcs):
+    ap = gcs.ap
+    gcs.guided_takeoff(5.0)
+    r = param_set(gcs, "SIM_WIND_SPD", 7.0)
+    assert r[0].param_id == "SIM_WIND_SPD" and r[0].param_value == 7.0
+    assert ap.env.params.wind_speed_m_s == 7.0
+    gcs.run(0.5)
+    assert math.hypot(*ap.signals().env.wind_ned_m_s[:2]) == pytest.approx(7.0, abs=0.01)
+    param_set(gcs, "SMC_Z_K", 5.5)
+    assert ap.vehicle.controller.config.smc.z.k == 5.5
+    param_set(gcs, "SIM_DIST_FE", 4.0)
+    assert ap.env.params.force_ned_n == (0.0, 4.0, 0.0)
+    param_set(gcs, "SIM_ENGINE_FAIL", 1, mavlink.MAV_PARAM_TYPE_INT32)
+    assert ap.vehicle.failed == frozenset({0})
+    gcs.run(5.0)
+    assert all(math.isfinite(v) for v in ap.position_ned_m())
+    assert ap.signals().kin.omega_rad_s[0] < 50.0  # motor 1 spun down
+    param_set(gcs, "SIM_MASS", 4.4)
+    assert ap.vehicle.config.airframe.mass_kg == pytest.approx(4.4)
+
+
+def test_param_set_refused_answers_the_old_value(gcs):
+    for name, value, ptype in (("SIM_MASS", 500.0, 9), ("SIM_MASS", math.nan, 9),
+                               ("ARMING_CHECK", 0.5, 6), ("SIM_MASS", 4.5, 0)):
+        r = param_set(gcs, name, value, ptype)
+        pv = [m for m in r if m.get_type() == "PARAM_VALUE"]
+        assert pv and pv[0].param_value == pytest.approx(4.0 if name == "SIM_MASS" else 1.0)
+        assert any(m.get_type() == "STATUSTEXT" and name in m.text for m in r)
+    assert gcs.ap.tree.config.airframe.mass_kg == 4.0
+    assert param_set(gcs, "NO_SUCH_PARAM", 1.0)[0].get_type() == "STATUSTEXT"
+
+
+def test_int_param_accepts_real32_type_like_ardupilot(gcs):
+    r = param_set(gcs, "FS_GCS_ENABLE", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    assert r[0].param_value == 1.0 and gcs.ap.tree.settings.failsafe.gcs_enable == 1
+
+
+def test_persistence_atomic_and_reloaded(tmp_path, ap):
+    path = tmp_path / "vehicle.parm"
+    saved = []
+    ap.params.persist = lambda values: (save_file(path, values), saved.append(1))
+    g = Gcs(ap)
+    param_set(g, "RTL_ALT", 2500)
+    param_set(g, "SIM_MASS", 999.0)  # refused: not saved
+    assert len(saved) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["vehicle.parm"]  # no temporary left behind
+    lines = dict(line.split() for line in path.read_text().splitlines())
+    assert float(lines["RTL_ALT"]) == 2500 and len(lines) == len(DEFINITIONS)
+    tree, unknown = apply_file(ParamRegistry(), Tree(), path)
+    assert tree.settings.nav.rtl_alt_m == 25.0 and unknown == []
+
+
+def test_params_file_format_and_errors(tmp_path):
+    p = tmp_path / "p.parm"
+    p.write_text("# comment\nRTL_ALT 2000\nSIM_MASS,4.2\n\nUNKNOWN_ONE 3\n")
+    assert [x[1:] for x in load_file(p)] == [("RTL_ALT", 2000.0), ("SIM_MASS", 4.2), ("UNKNOWN_ONE", 3.0)]
+    tree, unknown = apply_file(ParamRegistry(), Tree(), p)
+    assert unknown == ["UNKNOWN_ONE"] and tree.config.airframe.mass_kg == pytest.approx(4.2)
+    p.write_text("SIM_MASS 1000\n")
+    with pytest.raises(ConfigError, match=r"p.parm:1: SIM_MASS"):
+        apply_file(ParamRegistry(), Tree(), p)
+    p.write_text("just-a-word\n")
+    with pytest.raises(ConfigError, match="expected NAME VALUE"):
+        load_file(p)
+
+
+def test_save_replaces_atomically(tmp_path, monkeypatch):
+    path = tmp_path / "x.parm"
+    save_file(path, {"A": 1.0})
+    real_replace = os.replace
+
+    def boom(src, dst):
+        raise OSError("disk full")
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError):
+        save_file(path, {"A": 2.0})
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert path.read_text() == "A 1\n" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_toml_autopilot_table(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text("[airframe]\nmass_kg = 4.5\n[autopilot.nav]\nrtl_alt_m = 30.0\n")
+    tree = load_tree(f)
+    assert tree.config.airframe.mass_kg == 4.5 and tree.settings.nav.rtl_alt_m == 30.0
+    f.write_text("[autopilot.nav]\nrtl_alt = 30.0\n")
+    with pytest.raises(ConfigError, match="autopilot.nav.rtl_alt"):
+        load_tree(f)

@@ -1,0 +1,164 @@
+"""Identity, default streams, per-peer rates, REQUEST_MESSAGE, SYS_STATUS bits."""
+
+import math
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20 import development
+
+from mavhexa.autopilot.autopilot import Autopilot
+from mavhexa.autopilot.modes import SUPPORTED, Mode
+from mavhexa.autopilot.telemetry import CAPABILITIES, STREAMS
+from tests.autopilot.conftest import Gcs, tree
+
+
+def count(msgs, mtype):
+    return sum(1 for m in msgs if m.get_type() == mtype)
+
+
+def test_heartbeat_identity_and_mode_mapping(gcs):
+    msgs = gcs.run(1.0)
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"][0]
+    assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
+    assert hb.type == mavlink.MAV_TYPE_HEXAROTOR and hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.custom_mode == Mode.LOITER
+    assert hb.system_status == mavlink.MAV_STATE_STANDBY
+
+
+def test_default_rates_in_simulation_time(gcs):
+    msgs = gcs.run(10.0)
+    assert 10 <= count(msgs, "HEARTBEAT") <= 11
+    assert 145 <= count(msgs, "ATTITUDE") <= 151
+    assert 95 <= count(msgs, "LOCAL_POSITION_NED") <= 101
+    for mtype in ("SYS_STATUS", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "EXTENDED_SYS_STATE",
+                  "HOME_POSITION", "BATTERY_STATUS", "VFR_HUD", "ATTITUDE_QUATERNION",
+                  "SERVO_OUTPUT_RAW", "CURRENT_MODE"):
+        assert count(msgs, mtype) > 0, mtype
+
+
+def test_sys_status_health_bits_say_ready(gcs):
+    gcs.run(1.0)
+    s = gcs.last("SYS_STATUS")
+    need = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+            | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+    for field in ("present", "enabled", "health"):
+        assert getattr(s, "onboard_control_sensors_" + field) & need == need, field
+    assert s.onboard_control_sensors_present & mavlink.MAV_SYS_STATUS_GEOFENCE
+    assert s.voltage_battery > 16000 and s.battery_remaining == 100
+
+
+def test_prearm_bit_clears_when_not_armable(gcs):
+    gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, Mode.LAND)
+    gcs.run(1.1)
+    assert not gcs.last("SYS_STATUS").onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_set_message_interval_changes_one_peer_only(ap):
+    a, b = Gcs(ap, "a"), Gcs(ap, "b")
+    ack = a.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20000)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    a.inbox.clear(), b.inbox.clear()
+    a.run(2.0, others=[b])
+    assert 99 <= count(a.inbox, "LOCAL_POSITION_NED") <= 101  # 50 Hz
+    assert 19 <= count(b.inbox, "LOCAL_POSITION_NED") <= 21   # still the default 10 Hz
+    a.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, -1)
+    a.inbox.clear()
+    a.run(1.0)
+    assert count(a.inbox, "LOCAL_POSITION_NED") == 0
+    interval = a.send(a.tx.command_long_encode(1, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
+                                               mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 0, 0, 0, 0, 0, 0))
+    assert [m.interval_us for m in interval if m.get_type() == "MESSAGE_INTERVAL"] == [-1]
+
+
+def test_set_message_interval_refuses_unknown_message(gcs):
+    assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000).result == mavlink.MAV_RESULT_DENIED
+
+
+def test_request_data_stream_keeps_explicit_intervals(gcs):
+    gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 10000)
+    gcs.send(gcs.tx.request_data_stream_encode(1, 1, mavlink.MAV_DATA_STREAM_ALL, 4, 1))
+    gcs.inbox.clear()
+    gcs.run(2.0)
+    assert 199 <= count(gcs.inbox, "ATTITUDE") <= 201          # explicit 100 Hz stays
+    assert 7 <= count(gcs.inbox, "GLOBAL_POSITION_INT") <= 9   # the group follows 4 Hz
+    assert 1 <= count(gcs.inbox, "HEARTBEAT") <= 3             # not a data stream
+    gcs.send(gcs.tx.request_data_stream_encode(1, 1, mavlink.MAV_DATA_STREAM_POSITION, 0, 0))
+    gcs.inbox.clear()
+    gcs.run(1.0)
+    assert count(gcs.inbox, "GLOBAL_POSITION_INT") == 0
+
+
+def test_request_message_autopilot_version_capabilities(gcs):
+    replies = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                  mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+    assert [m.get_type() for m in replies][:2] == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
+    v = replies[1]
+    assert v.capabilities == CAPABILITIES
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT  # no missions yet
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
+
+
+def test_request_message_home_and_streamed(gcs):
+    for msg_id in (mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                   mavlink.MAVLINK_MSG_ID_ATTITUDE):
+        replies = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                      msg_id, 0, 0, 0, 0, 0, 0))
+        assert replies[0].result == mavlink.MAV_RESULT_ACCEPTED
+        assert replies[1].get_msgId() == msg_id
+    home = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                               mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))[1]
+    assert home.latitude == round(-35.363261e7) and home.altitude == 584000
+    assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 60000).result == mavlink.MAV_RESULT_DENIED
+
+
+def test_available_and_current_modes(gcs):
+    replies = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                  development.MAVLINK_MSG_ID_AVAILABLE_MODES, 0, 0, 0, 0, 0, 0))
+    assert replies[0].result == mavlink.MAV_RESULT_ACCEPTED
+    modes = replies[1:]
+    assert [m.custom_mode for m in modes] == [int(m) for m in SUPPORTED]
+    assert {m.number_modes for m in modes} == {len(SUPPORTED)}
+    assert [m.mode_index for m in modes] == list(range(1, len(SUPPORTED) + 1))
+    assert modes[0].mode_name == "GUIDED"
+    one = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                              development.MAVLINK_MSG_ID_AVAILABLE_MODES, 3, 0, 0, 0, 0, 0))
+    assert [m.mode_index for m in one[1:]] == [3]
+    cur = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                              development.MAVLINK_MSG_ID_CURRENT_MODE, 0, 0, 0, 0, 0, 0))[1]
+    assert cur.custom_mode == Mode.LOITER and cur.standard_mode == development.MAV_STANDARD_MODE_POSITION_HOLD
+
+
+def test_every_stream_encodes_in_flight():
+    ap = Autopilot(tree())
+    g = Gcs(ap)
+    for s in STREAMS:
+        if s.rate_hz > 0:
+            g.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, s.msg_id, 50000)
+    g.guided_takeoff(5.0)
+    g.inbox.clear()
+    g.run(1.0)
+    got = {m.get_msgId() for m in g.inbox}
+    assert {s.msg_id for s in STREAMS if s.rate_hz > 0} <= got
+    named = {m.name for m in g.inbox if m.get_type() == "NAMED_VALUE_FLOAT"}
+    assert {"S_z", "U_z", "dhat_az", "d_az"} <= named
+    dbg = g.last("DEBUG_FLOAT_ARRAY")
+    assert dbg.name == "mavhexa" and all(math.isfinite(x) for x in dbg.data)
+    gpi = g.last("GLOBAL_POSITION_INT")
+    assert abs(gpi.relative_alt - 5000) < 300
+    assert g.last("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+    servo = g.last("SERVO_OUTPUT_RAW")
+    assert 1300 < servo.servo1_raw < 1900 and servo.servo7_raw == 0
+
+
+def test_wrong_target_system_is_ignored(gcs):
+    replies = gcs.send(gcs.tx.command_long_encode(42, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    assert replies == [] and not gcs.ap.modes.armed
+    assert gcs.ap.counters["wrong_target"] == 1
+    replies = gcs.send(gcs.tx.command_long_encode(1, 77, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    assert replies == []
+    # broadcast (0) is for us
+    assert gcs.command_int(mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION).result == 0

@@ -1,0 +1,83 @@
+"""The native MAVSDK binding (mavsdk >= 4) flies the vehicle the way its examples do."""
+
+import asyncio
+import math
+
+import pytest
+
+from tests.integration.conftest import SPEEDUP, free_udp_port, timeout
+
+mavsdk = pytest.importorskip("mavsdk.asyncio", reason="the mavsdk package (>= 4) is not installed")
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw  # noqa: E402
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
+
+
+async def first(gen, cond, seconds):
+    """The first item of an async generator that satisfies ``cond``, within ``seconds``."""
+    async def scan():
+        async for item in gen:
+            if cond(item):
+                return item
+    try:
+        return await asyncio.wait_for(scan(), timeout(seconds))
+    finally:
+        await gen.aclose()
+
+
+def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
+    port = free_udp_port()
+
+    async def main():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as sdk:
+            await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+            vehicle("--link", f"udpout:127.0.0.1:{port}", "--speedup", str(SPEEDUP))
+            system = await sdk.first_autopilot(timeout_s=timeout(15))
+            assert system is not None
+            tel, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+
+            health = await first(tel.subscribe_health(),
+                                 lambda h: h.is_global_position_ok and h.is_home_position_ok, 15)
+            assert health.is_local_position_ok and health.is_armable
+            assert health.is_gyrometer_calibration_ok and health.is_accelerometer_calibration_ok
+            home = await tel.home()
+            assert home.latitude_deg == pytest.approx(-35.363261, abs=1e-6)
+
+            await action.arm()
+            await action.set_takeoff_altitude(5.0)
+            await action.takeoff()
+            await first(tel.subscribe_in_air(), bool, 15)
+            pos = await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 4.7, 20)
+            assert pos.latitude_deg == pytest.approx(home.latitude_deg, abs=1e-6)
+            att = await tel.attitude_euler()
+            assert abs(att.roll_deg) < 2 and abs(att.pitch_deg) < 2
+
+            # goto: 20 m north at 8 m above home
+            north = home.latitude_deg + math.degrees(20.0 / 6378137.0)
+            await action.goto_location(north, home.longitude_deg, home.absolute_altitude_m + 8.0, 0.0)
+            await first(tel.subscribe_position(),
+                        lambda p: abs(p.latitude_deg - north) < 2e-6 and abs(p.relative_altitude_m - 8) < 0.3, 30)
+
+            # offboard (GUIDED for ArduPilot): a NED position with a heading
+            await offboard.set_position_ned(PositionNedYaw(0.0, 10.0, -6.0, 90.0))
+            await offboard.start()
+            for _ in range(int(40 * timeout(1))):
+                await offboard.set_position_ned(PositionNedYaw(0.0, 10.0, -6.0, 90.0))
+                odo = await tel.position_velocity_ned()
+                if math.dist((odo.position.north_m, odo.position.east_m, odo.position.down_m),
+                             (0.0, 10.0, -6.0)) < 0.3:
+                    break
+                await asyncio.sleep(0.05)
+            else:
+                raise AssertionError("offboard position not reached")
+            heading = await tel.attitude_euler()
+            assert heading.yaw_deg == pytest.approx(90.0, abs=3.0)
+            await offboard.stop()
+
+            await action.land()
+            await first(tel.subscribe_in_air(), lambda air: not air, 60)
+            await first(tel.subscribe_armed(), lambda armed: not armed, 30)
+
+    asyncio.run(main())

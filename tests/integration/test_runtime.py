@@ -1,0 +1,109 @@
+"""The scheduler in-process: pace without drift, catch-up and slips counted, pause, hooks,
+and the dashboard's SimControl view of it."""
+
+import asyncio
+import math
+
+import pytest
+
+from mavhexa.autopilot.autopilot import Autopilot
+from mavhexa.link.udp import LinkUrl, UdpLink
+from mavhexa.runtime import Runtime, SimControl
+from tests.autopilot.conftest import tree
+
+
+def runtime(speedup, clock=None, rate_hz=100.0):
+    link = UdpLink(LinkUrl("udpout", "127.0.0.1", 9))  # never opened: sends go nowhere
+    link.fixed = ("127.0.0.1", 9)
+    kw = {} if clock is None else {"clock": clock}
+    return Runtime(Autopilot(tree()), [link], rate_hz, speedup, **kw)
+
+
+def test_paced_run_keeps_time_without_drift():
+    rt = runtime(10.0)
+    asyncio.run(rt.run(asyncio.Event(), duration_s=3.0))
+    assert rt.stats.ticks == 300 and rt.ap.time_s == pytest.approx(3.0)
+    assert rt.stats.wall_s == pytest.approx(0.3, abs=0.05)
+    errors = sorted(rt.stats.tick_errors_s)
+    assert errors[len(errors) // 2] < 0.002 and rt.stats.slips == 0
+
+
+def test_max_speed_runs_flat_out():
+    rt = runtime(math.inf)
+    asyncio.run(rt.run(asyncio.Event(), duration_s=5.0))
+    assert rt.stats.ticks == 500 and rt.stats.wall_s < 1.0
+
+
+class SlowClock:
+    """A monotonic clock that jumps ahead once, as if the process had been stopped for a while."""
+
+    def __init__(self, jump_at: int, jump_s: float) -> None:
+        import time
+        self._time, self.calls, self.jump_at, self.jump_s = time.monotonic, 0, jump_at, jump_s
+
+    def __call__(self) -> float:
+        self.calls += 1
+        return self._time() + (self.jump_s if self.calls > self.jump_at else 0.0)
+
+
+def test_late_ticks_are_caught_up_and_a_long_stall_slips():
+    rt = runtime(1.0, SlowClock(20, 0.3))  # 0.3 s late: caught up (30 ticks), counted late
+    asyncio.run(rt.run(asyncio.Event(), duration_s=0.5))
+    assert rt.stats.late_ticks >= 25 and rt.stats.slips == 0 and rt.stats.ticks == 50
+    rt = runtime(1.0, SlowClock(20, 3.0))  # 3 s behind: the schedule slips instead
+    asyncio.run(rt.run(asyncio.Event(), duration_s=0.3))
+    assert rt.stats.slips == 1 and rt.stats.slipped_s == pytest.approx(3.0, abs=0.1)
+
+
+def test_pause_resume_and_hooks():
+    rt = runtime(5.0)
+    sim = SimControl(rt)
+    seen = []
+    rt.on_tick.append(seen.append)
+
+    def broken(now_s):
+        raise RuntimeError("viewer bug")
+    rt.on_tick.append(broken)
+
+    async def main():
+        stop = asyncio.Event()
+        task = asyncio.create_task(rt.run(stop))
+        await asyncio.sleep(0.1)
+        assert sim.command("pause") is None and sim.status()["paused"]
+        await asyncio.sleep(0.05)
+        t = rt.ap.time_s
+        await asyncio.sleep(0.2)
+        assert rt.ap.time_s == t  # paused: no ticks
+        sim.command("resume")
+        await asyncio.sleep(0.1)
+        assert rt.ap.time_s > t
+        stop.set()
+        await task
+    asyncio.run(main())
+    assert seen and seen == sorted(seen) and broken not in rt.on_tick
+
+
+def test_simcontrol_parameters_commands_and_status():
+    rt = runtime(1.0)
+    sim = SimControl(rt)
+    changes = []
+    sim.add_param_listener(lambda name, value: changes.append((name, value)))
+    assert sim.set_param("SIM_WIND_SPD", 3.0) is None and sim.get_param("SIM_WIND_SPD") == 3.0
+    assert changes == [("SIM_WIND_SPD", 3.0)]
+    assert "SIM_MASS" in sim.set_param("SIM_MASS", 1e9)
+    with pytest.raises(KeyError):
+        sim.get_param("NOPE")
+    assert sim.command("fail_rotor", index=2) is None and rt.ap.vehicle.failed == frozenset({2})
+    assert sim.command("fail_rotor", index=-1) is None and rt.ap.vehicle.failed == frozenset()
+    assert sim.command("gust", vector_ned_n=[0.0, 12.0, 0.0], duration_s=2.0) is None
+    assert rt.ap.tree.config.environment.disturbances[-1].kind == "gust"
+    assert sim.command("gust", vector_ned_n=[0.0, 1e5, 0.0], duration_s=2.0) is not None
+    for _ in range(50):
+        rt.ap.tick(0.01)
+    assert sim.command("reset") is None and rt.ap.time_s == 0.0
+    assert rt.ap.tree.config.environment.disturbances == ()
+    assert sim.command("dance") is not None
+    status = sim.status()
+    assert status["mode"] == "LOITER" and status["armed"] is False and status["landed"] is True
+    assert status["gcs_connected"] is False and 99 < status["battery_pct"] <= 100
+    assert type(sim.signals().on_ground) is bool
