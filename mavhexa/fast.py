@@ -782,7 +782,7 @@ class FastVehicle(Vehicle):
     @property
     def on_ground(self) -> bool:
         """Resting on the ground (z = 0) after the latest step."""
-        return self._on_ground if self._reference_path else self._st[F_GROUND] != 0.0
+        return self._on_ground if self._reference_path else bool(self._st[F_GROUND] != 0.0)
 
     @on_ground.setter
     def on_ground(self, value: bool) -> None:

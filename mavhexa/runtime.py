@@ -22,7 +22,6 @@ reset, gusts and rotor failures.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import math
 import sys
 import time
@@ -77,8 +76,12 @@ class RuntimeStats:
         unknown = sum(c.unknown for c in codecs)
         dropped = sum(link.rx_dropped for link in links)
         rtf = sim_s / self.wall_s if self.wall_s > 0 else 0.0
+        errors = sorted(self.tick_errors_s)
+        p50, p99 = ((1e3 * errors[int(q * (len(errors) - 1))] for q in (0.5, 0.99)) if errors
+                    else (0.0, 0.0))
         return (f"{sim_s:.1f} s simulated in {self.wall_s:.1f} s ({rtf:.1f}x), {self.ticks} ticks, "
-                f"{self.late_ticks} late, {self.slips} slips; {self.datagrams} datagrams in, "
+                f"{self.late_ticks} late, {self.slips} slips, tick error p50 {p50:.3f} ms, "
+                f"p99 {p99:.3f} ms; {self.datagrams} datagrams in, "
                 f"{malformed} malformed, {unknown} unknown, {dropped} dropped")
 
 
@@ -264,10 +267,7 @@ class SimControl:
         return self.runtime.ap
 
     def signals(self):
-        sig = self.ap.signals()
-        if type(sig.on_ground) is not bool:  # mavhexa.fast hands out numpy booleans
-            sig = dataclasses.replace(sig, on_ground=bool(sig.on_ground))
-        return sig
+        return self.ap.signals()
 
     def status(self) -> dict:
         ap, stats = self.ap, self.runtime.stats

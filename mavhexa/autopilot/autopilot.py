@@ -147,10 +147,10 @@ class Autopilot:
 
     def _guide(self, dt_s: float) -> None:
         """The slow loop: modes -> the next set point (NaN-guarded), battery, failsafes."""
-        self._sig = sig = self.vehicle.signals()
-        kin = sig.kin
+        vehicle = self.vehicle  # kin and on_ground: cheaper than a whole signals() record
+        kin = vehicle.kin
         sp = self.modes.step(dt_s, self.time_s, kin.pos_ned_m, kin.vel_ned_m_s, kin.euler_rad[2],
-                             sig.on_ground)
+                             vehicle.on_ground)
         if sp is not None and not _finite_setpoint(sp):  # NaN guard: never hand it on
             self.counters["nan_setpoints"] += 1
             sp = self._last_setpoint
@@ -190,7 +190,7 @@ class Autopilot:
         r = self.tree.config.rotor
         if r.omega_min_rad_s >= r.omega_max_rad_s:
             extra.append("SIM_MOT_WMIN is not below SIM_MOT_WMAX")
-        return prearm_failures(self.modes.mode, self._sig.on_ground, self.failsafe.healthy(self.time_s),
+        return prearm_failures(self.modes.mode, self.vehicle.on_ground, self.failsafe.healthy(self.time_s),
                                self.tree.config, self.failsafe.battery_level > 0, extra)
 
     def view(self) -> View:
@@ -336,9 +336,9 @@ class Autopilot:
 
     def _failsafes(self) -> None:
         modes = self.modes
-        alt = self.home_ned_m[2] - self._sig.kin.pos_ned_m[2]
+        alt = self.home_ned_m[2] - self.vehicle.kin.pos_ned_m[2]
         for req in self.failsafe.check(self.time_s, modes.armed, modes.flying, alt, self.gcs_last_s,
-                                       self.battery.state, self._sig.nan_rejects):
+                                       self.battery.state, self.vehicle.nan_rejects):
             self.notify(mavlink.MAV_SEVERITY_CRITICAL if req.mode else mavlink.MAV_SEVERITY_WARNING,
                         req.text)
             if req.mode is None or not modes.armed:
@@ -398,7 +398,7 @@ class Autopilot:
             self.counters["setpoints_ignored"] += 1
             self.warn_once("Set point ignored: not in GUIDED")
             return []
-        kin = self._sig.kin
+        kin = self.vehicle.kin
         try:
             if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
                 req = local_request(msg, kin.pos_ned_m, kin.euler_rad[2], self.home_ned_m)
