@@ -66,6 +66,8 @@ class Flight:
 
 def read_tlog(path: str | Path) -> Flight:
     """Parse a tlog into time series of the first vehicle in it."""
+    if not Path(path).is_file():  # pymavlink would take any other name for a serial port
+        raise ValueError(f"{path}: no such log file")
     conn = mavutil.mavlink_connection(str(path))
     f = Flight()
     named: dict[str, float] = {}

@@ -13,6 +13,8 @@ MAVLink frames. Time moves only when the test asks: :meth:`advance` steps whole 
 from __future__ import annotations
 
 import math
+import os
+import struct
 from collections import deque
 from collections.abc import Iterable
 from typing import Any
@@ -44,12 +46,13 @@ class LockstepSim:
     """A mavhexa vehicle stepped by the test, speaking MAVLink through real frames.
 
     ``config``: Config tables as in a TOML file (dict); ``params``: MAVLink parameter values
-    by name, applied before the first tick; ``seed``: the environment's random seed.
+    by name, applied before the first tick; ``seed``: the environment's random seed; ``tlog``:
+    a file to log what the vehicle sends, in the tlog format, stamped in simulation time.
     """
 
     def __init__(self, config: dict | None = None, params: dict[str, float] | None = None,
                  seed: int = 0, home: tuple[float, ...] = DEFAULT_HOME, sysid: int = 1,
-                 keep: int = 100_000) -> None:
+                 keep: int = 100_000, tlog: str | os.PathLike | None = None) -> None:
         tree = Tree(Config.from_dict(config or {}))
         registry = ParamRegistry()
         for name, value in (params or {}).items():
@@ -63,6 +66,7 @@ class LockstepSim:
         self.mav = mavlink.MAVLink(_ToVehicle(self), GCS_SYSID, GCS_COMPID)
         self.target_system, self.target_component = sysid, 1
         self.inbox: deque[Any] = deque(maxlen=keep)
+        self._tlog = open(tlog, "wb") if tlog is not None else None  # stamped in simulation time
         self.autopilot.connect(PEER)
 
     @property
@@ -117,8 +121,16 @@ class LockstepSim:
         self.inbox.clear()
         return out
 
+    def close(self) -> None:
+        """Close the tlog, if any."""
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
+
     def _receive(self, out: list[tuple[Any, Any]]) -> None:
         for _peer, msg in out:
             frame = self._codec.encode(msg)
+            if self._tlog is not None:
+                self._tlog.write(struct.pack(">Q", int(self.time_s * 1e6)) + frame)
             for m in self._rx.parse_buffer(frame) or []:
                 self.inbox.append(m)
