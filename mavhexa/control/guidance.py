@@ -2,7 +2,7 @@
 
 - :class:`Shaper` turns a raw position or yaw set point into a smooth reference with its
   first two derivatives, within speed and acceleration limits (the command filter of
-  paper-notes item 12), so no controller differentiates a raw step.
+  correction 12 in docs/model.md), so no controller differentiates a raw step.
 - :class:`AttitudeFilter` is the critically damped second-order command filter for the
   roll and pitch set points that the outer loop produces; it gives the inner loop their rates
   and accelerations. It is discretised exactly, so it is stable at any step (0.05 s too).

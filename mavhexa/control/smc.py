@@ -5,7 +5,7 @@ For each axis, with e = reference - state and S = de + lam e (paper Section 5), 
     U = (reference acceleration) + lam de + k sw(S)  - (modelled drift) - d_hat
 
 makes dS/dt = -k sw(S) + (d - d_hat), so S dS/dt <= -eta |S| outside the boundary layer
-whenever k >= |d - d_hat| + eta (paper-notes item 8: the paper prints -k sign(S), which
+whenever k >= |d - d_hat| + eta (correction 8 in docs/model.md: the paper prints -k sign(S), which
 diverges). ``sw`` is sign() or the boundary layer sat(S / phi) (item 10). ``d_hat`` is
 none, the true disturbance (oracle, the paper's assumption) or the observer's estimate
 (item 9).

@@ -14,7 +14,7 @@ Full model, state ``[pos_ned_m(3), vel_ned_m_s(3), quat(4), rate_frd_rad_s(3), o
 with T = kT sum w_i^2, M_T from the motor table, and w_r = sum s_i w_i.
 
 Paper model, state ``[pos(3), vel(3), euler_rad(3), euler_rate_rad_s(3), omega(6)]``: the
-paper's Section 4 state space with its typos corrected (paper-notes items 3, 5, 6): Euler
+paper's Section 4 state space with its typos corrected (corrections 3, 5, 6 in docs/model.md): Euler
 accelerations = M_T / J + b_i (cross terms) - (k_r/J) rates + M_d / J, S = I, no motor lag
 (omega follows the command at once), no gyroscopic or counter moment. The translational part
 uses the exact thrust direction, as the paper's U_x, U_y, U_z do.

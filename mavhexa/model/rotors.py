@@ -34,7 +34,7 @@ class Motor:
         return (arm_m * math.cos(self.azimuth_rad), arm_m * math.sin(self.azimuth_rad))
 
 
-#: The paper's "plus" hexacopter (paper-notes: moment equations read in FRD, motor 1 at the nose).
+#: The paper's "plus" hexacopter (moment equations read in FRD, motor 1 at the nose).
 HEXA_PLUS: tuple[Motor, ...] = tuple(
     Motor(n, math.radians(az), spin) for n, az, spin in (
         (1, 0.0, CCW), (2, 180.0, CW), (3, 300.0, CW),
@@ -58,7 +58,7 @@ def allocation_matrix(airframe: Airframe, motors: tuple[Motor, ...] = HEXA_PLUS)
 def paper_allocation_matrix(airframe: Airframe) -> np.ndarray:
     """The paper's 4x6 matrix [U_p, U_q, U_r, U_z] = M omega^2 (Section 4).
 
-    With the corrections of paper-notes item 5: a_psi = kQ / J_z (no l, no 1/2), and the
+    With the corrections of correction 5 in docs/model.md: a_psi = kQ / J_z (no l, no 1/2), and the
     hover value a_z = kT / m (cos(roll) cos(pitch) = 1).
     """
     a = airframe

@@ -70,7 +70,7 @@ def test_every_surface_is_reached_and_kept(model):
 
 
 def test_the_papers_printed_sign_diverges(monkeypatch):
-    """With -k sign(S) as printed (paper-notes item 8), S grows: S dS/dt > 0."""
+    """With -k sign(S) as printed (correction 8 in docs/model.md), S grows: S dS/dt > 0."""
     monkeypatch.setattr(smc, "switching", lambda s, gains, mode: -math.copysign(1.0, s) if s else 0.0)
     cfg = Config.from_dict({"sim": {"model": "paper"}, "smc": {"feedforward": "oracle"}})
     v = Vehicle(cfg, (0.0, 0.0, -10.0), 0.0, hovering=True)
