@@ -39,16 +39,24 @@ def add_connection_args(parser: argparse.ArgumentParser) -> None:
 
 
 def connect(url: str, timeout_s: float = 10.0, source_system: int = 255):
-    """A pymavlink connection with a vehicle heartbeat seen; NoVehicle names the URL tried."""
+    """A pymavlink connection with a vehicle heartbeat seen; NoVehicle names the URL tried.
+
+    It sends a GCS heartbeat every second while it waits, so that a vehicle listening on
+    ``udpin`` (which answers whoever sends) learns where to reply.
+    """
     try:
         conn = mavutil.mavlink_connection(url, source_system=source_system, autoreconnect=True)
     except Exception as exc:  # pymavlink raises bare Exceptions and OSErrors for bad URLs/ports
         raise NoVehicle(f"cannot open {url!r}: {exc}") from None
-    hb = conn.wait_heartbeat(timeout=timeout_s)
-    if hb is None:
-        conn.close()
-        raise NoVehicle(f"no vehicle heartbeat on {url!r} within {timeout_s:g} s")
-    return conn
+    deadline = time.monotonic() + timeout_s
+    while (left := deadline - time.monotonic()) > 0:
+        if url.startswith(("udpout:", "tcp:")):
+            conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
+                                    0, 0, 0)
+        if conn.wait_heartbeat(timeout=min(left, 1.0)) is not None:
+            return conn
+    conn.close()
+    raise NoVehicle(f"no vehicle heartbeat on {url!r} within {timeout_s:g} s")
 
 
 def run_tool(main: Callable[[], int]) -> None:
@@ -74,17 +82,25 @@ def wait_for(conn, msg_type: str | list[str], condition: Callable | None = None,
                        f"within {timeout_s:g} s")
 
 
-def command(conn, cmd: int, *params: float, timeout_s: float = 5.0) -> int:
-    """COMMAND_LONG and its COMMAND_ACK result (retried, as MAVSDK does)."""
-    p = [float(v) for v in params] + [0.0] * (7 - len(params))
-    for _ in range(3):
-        conn.mav.command_long_send(conn.target_system, conn.target_component, cmd, 0, *p)
+def request(conn, send: Callable[[], None], reply_type: str, match: Callable, what: str,
+            timeout_s: float = 5.0, tries: int = 3):
+    """Call ``send`` until a ``reply_type`` meeting ``match`` comes back (retried, as MAVSDK does)."""
+    for _ in range(tries):
+        send()
         try:
-            ack = wait_for(conn, "COMMAND_ACK", lambda m: m.command == cmd, timeout_s / 3)
-            return ack.result
+            return wait_for(conn, reply_type, match, timeout_s / tries)
         except TimeoutError:
             continue
-    raise TimeoutError(f"no COMMAND_ACK for command {cmd}")
+    raise TimeoutError(f"no {reply_type} for {what}")
+
+
+def command(conn, cmd: int, *params: float, timeout_s: float = 5.0) -> int:
+    """COMMAND_LONG and its COMMAND_ACK result."""
+    p = [float(v) for v in params] + [0.0] * (7 - len(params))
+    ack = request(conn, lambda: conn.mav.command_long_send(conn.target_system, conn.target_component,
+                                                           cmd, 0, *p),
+                  "COMMAND_ACK", lambda m: m.command == cmd, f"command {cmd}", timeout_s)
+    return ack.result
 
 
 def set_mode(conn, name: str) -> None:

@@ -23,7 +23,7 @@ import tomllib
 
 from pymavlink import mavutil
 
-from ground_tools.common import Progress, connect, run_tool, tool_parser, wait_for
+from ground_tools.common import Progress, connect, request, run_tool, tool_parser, wait_for
 
 WIND = {"wind_speed": "SIM_WIND_SPD", "wind_dir": "SIM_WIND_DIR", "turbulence": "SIM_WIND_TURB"}
 FORCE = ("SIM_DIST_FN", "SIM_DIST_FE", "SIM_DIST_FD")
@@ -32,16 +32,12 @@ MOMENT = ("SIM_DIST_MN", "SIM_DIST_ME", "SIM_DIST_MD")
 
 def set_param(conn, name: str, value: float, timeout_s: float = 5.0) -> float:
     """PARAM_SET, then the vehicle's PARAM_VALUE; returns the value it now holds."""
-    encoded = name.encode()
-    for _ in range(3):
-        conn.mav.param_set_send(conn.target_system, conn.target_component, encoded, float(value),
-                                mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
-        try:
-            reply = wait_for(conn, "PARAM_VALUE", lambda m: m.param_id == name, timeout_s / 3)
-            return reply.param_value
-        except TimeoutError:
-            continue
-    raise TimeoutError(f"no PARAM_VALUE for {name}: does the vehicle have it?")
+    reply = request(conn, lambda: conn.mav.param_set_send(conn.target_system, conn.target_component,
+                                                          name.encode(), float(value),
+                                                          mavutil.mavlink.MAV_PARAM_TYPE_REAL32),
+                    "PARAM_VALUE", lambda m: m.param_id == name,
+                    f"{name} (does the vehicle have it?)", timeout_s)
+    return reply.param_value
 
 
 def vector3(text: str) -> tuple[float, float, float]:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ground_tools.figures import response_axes, save
 from mavhexa.model.environment import Environment
 from mavhexa.model.rotors import hover_speed_rad_s
 from mavhexa.params import Config
@@ -241,32 +242,17 @@ COLOURS = {"paper": "tab:red", "smc": "tab:blue", "smc_oracle": "tab:green", "pi
 
 def plot(runs: list[Run], out: Path) -> list[Path]:
     """Figures 6-9: each response against its set point, over its control signal."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     paths = []
     for fname, title, ylabel, response, ulabel, control in FIGURES:
-        fig, (ax, au) = plt.subplots(2, 1, sharex=True, figsize=(10, 6.5),
-                                     gridspec_kw={"height_ratios": [3, 2]})
+        fig, ax, au = response_axes(f"{title} response under disturbance, with its control signal",
+                                    ylabel, ulabel, "time (s)")
         for r in runs:  # each configuration's own set point (roll/pitch ones come from its outer loop)
             y, y_sp = response(r)
             ax.plot(r.t, y_sp, "--", color=COLOURS.get(r.name), lw=0.8, alpha=0.7,
                     label=f"{r.name} set point")
             ax.plot(r.t, y, color=COLOURS.get(r.name), lw=1.2, label=r.name)
             au.plot(r.t, control(r), color=COLOURS.get(r.name), lw=0.6, label=r.name)
-        ax.set_title(f"{title} response under disturbance, with its control signal")
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        au.set_ylabel(ulabel)
-        au.set_xlabel("time (s)")
-        au.grid(alpha=0.3)
-        fig.tight_layout()
-        path = out / fname
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save(fig, ax, au, out / fname))
     return paths
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from pymavlink import mavutil
 
 from ground_tools.common import tool_parser
+from ground_tools.figures import response_axes, save
 from ground_tools.paper_scenario import SETTLE_WINDOW_S, step_metrics
 
 SIGNALS = ("S_x", "S_y", "S_z", "S_roll", "S_pitch", "S_yaw", "U_x", "U_y", "U_z", "U_p", "U_q", "U_r")
@@ -161,10 +162,6 @@ def metrics(f: Flight) -> dict:
 
 def plot(f: Flight, out: Path) -> list[Path]:
     """Figures 6-9: response vs set point over the control signal."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     t, pos = f.pos.arrays()
     ts, sp = f.sp.arrays() if f.sp.t else (np.array([]), np.zeros((0, 4)))
     ta, att = f.att.arrays() if f.att.t else (np.array([]), np.zeros((0, 3)))
@@ -182,27 +179,16 @@ def plot(f: Flight, out: Path) -> list[Path]:
     )
     paths = []
     for fname, title, ylabel, resp, setp, ulabel, ctrl in panels:
-        fig, (ax, au) = plt.subplots(2, 1, sharex=True, figsize=(10, 6.5),
-                                     gridspec_kw={"height_ratios": [3, 2]})
+        fig, ax, au = response_axes(f"{title} response and its control signal", ylabel, ulabel,
+                                    "vehicle time (s)")
         if setp[0].size:
             ax.step(setp[0], setp[1], "k--", where="post", lw=1.0, label="set point")
         ax.plot(resp[0], resp[1], lw=1.2, label="response")
-        ax.set_title(f"{title} response and its control signal")
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
         if ctrl[0].size:
             au.plot(ctrl[0], ctrl[1], lw=0.8, color="tab:red")
         else:
             au.text(0.5, 0.5, "no control signals in this log", ha="center", transform=au.transAxes)
-        au.set_ylabel(ulabel)
-        au.set_xlabel("vehicle time (s)")
-        au.grid(alpha=0.3)
-        fig.tight_layout()
-        path = out / fname
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save(fig, ax, au, out / fname))
     return paths
 
 

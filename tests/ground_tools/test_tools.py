@@ -87,3 +87,13 @@ def test_report_agrees_with_the_in_process_truth(tmp_path):
     truth_rms = float(np.sqrt(np.mean((alt - target)[hold] ** 2)))
     assert truth_rms > 0.002  # the disturbance is felt
     assert m["alt_rms_m"] == pytest.approx(truth_rms, rel=0.25)
+
+
+@pytest.mark.mavhexa(speedup=10)
+def test_disturb_sets_parameters_on_a_running_vehicle(mavhexa_vehicle):
+    proc = run_tool("disturb", "--connect", mavhexa_vehicle.api_url, "--wind-speed", "6",
+                    "--force", "1,2,3", "--set", "SIM_WIND_DIR=1000", timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert "SIM_WIND_SPD = 6" in lines and "SIM_DIST_FE = 2" in lines
+    assert "SIM_WIND_DIR = 0  (refused: kept)" in lines
