@@ -4,8 +4,10 @@
 
 Uses the MAVLink mission protocol (MISSION_COUNT, MISSION_REQUEST_INT / MISSION_REQUEST,
 MISSION_ITEM_INT, MISSION_ACK) as QGroundControl does, with item 0 as the home, the
-ArduPilot convention. Then: AUTO, arm, MISSION_START, and progress by MISSION_CURRENT and
-MISSION_ITEM_REACHED until the vehicle has landed and disarmed (or the last item is reached).
+ArduPilot convention; an upload the vehicle cancels (it timed out waiting for us) is started
+again. Then, as QGroundControl starts an ArduPilot mission: GUIDED, arm, AUTO, MISSION_START,
+and progress by MISSION_ITEM_REACHED until the vehicle has landed and disarmed (or the last
+item is reached).
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from ground_tools.missionfile import Mission, MissionFileError, item_int, load_m
 M = mavutil.mavlink
 
 
-def upload(conn, mission: Mission, timeout_s: float = 5.0) -> int:
-    """Send the mission; returns the number of items sent (home included). Raises on a NACK."""
+def upload(conn, mission: Mission, timeout_s: float = 5.0, attempts: int = 3) -> int:
+    """Send the mission; returns the number of items sent (home included). Raises on a NACK
+    (after ``attempts`` tries if the vehicle keeps cancelling for lack of answers)."""
     home = mission.home or (0.0, 0.0, 0.0)
     items = [item_int(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, (0, 0, 0, 0), *home),
              *mission.items]
@@ -32,9 +35,11 @@ def upload(conn, mission: Mission, timeout_s: float = 5.0) -> int:
     while time.monotonic() < deadline:
         msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"],
                               blocking=True, timeout=0.5)
-        if msg is None:
+        if msg is None or msg.get_srcSystem() != conn.target_system:
             continue
         if msg.get_type() == "MISSION_ACK":
+            if msg.type == M.MAV_MISSION_OPERATION_CANCELLED and attempts > 1:
+                return upload(conn, mission, timeout_s, attempts - 1)
             if msg.type != M.MAV_MISSION_ACCEPTED:
                 name = M.enums["MAV_MISSION_RESULT"][msg.type].name
                 raise RuntimeError(f"the vehicle refused the mission: {name}")
@@ -48,13 +53,15 @@ def upload(conn, mission: Mission, timeout_s: float = 5.0) -> int:
 
 
 def fly(conn, n_items: int, timeout_s: float) -> None:
-    """AUTO, arm, MISSION_START; print progress until landed and disarmed or done."""
-    set_mode(conn, "AUTO")
+    """GUIDED, arm, AUTO, MISSION_START (ArduCopter arms in GUIDED, not AUTO); print progress
+    until landed and disarmed or done."""
+    set_mode(conn, "GUIDED")
     if command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1) != M.MAV_RESULT_ACCEPTED:
         raise RuntimeError("arming refused")
+    set_mode(conn, "AUTO")
     if command(conn, M.MAV_CMD_MISSION_START, 0, 0) != M.MAV_RESULT_ACCEPTED:
         raise RuntimeError("MISSION_START refused")
-    armed_seen, deadline = False, time.monotonic() + timeout_s
+    armed_seen, ended, deadline = False, False, time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         msg = conn.recv_match(type=["MISSION_ITEM_REACHED", "HEARTBEAT", "STATUSTEXT"],
                               blocking=True, timeout=0.5)
@@ -63,8 +70,8 @@ def fly(conn, n_items: int, timeout_s: float) -> None:
         kind = msg.get_type()
         if kind == "MISSION_ITEM_REACHED":
             print(f"reached item {msg.seq} of {n_items - 1}")
-            if msg.seq == n_items - 1:
-                return
+            if msg.seq == n_items - 1:  # the end: the next HEARTBEAT says if it landed (LAND, RTL)
+                ended, deadline = True, min(deadline, time.monotonic() + 2.0)
         elif kind == "STATUSTEXT":
             print(f"vehicle: {msg.text}")
         else:
@@ -72,8 +79,11 @@ def fly(conn, n_items: int, timeout_s: float) -> None:
             if armed_seen and not armed:
                 print("landed and disarmed")
                 return
+            if ended:
+                return
             armed_seen |= armed
-    raise TimeoutError(f"the mission did not finish within {timeout_s:g} s")
+    if not ended:
+        raise TimeoutError(f"the mission did not finish within {timeout_s:g} s")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,7 +18,9 @@ from pathlib import Path
 
 from mavhexa import __version__
 from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
-from mavhexa.autopilot.params import ParamRegistry, Tree, apply_file, load_tree, save_file
+from mavhexa.autopilot.params import (ParamRegistry, Tree, apply_file, load_tree, remove_stale_temps,
+                                      save_file)
+from mavhexa.link.signing import load_key
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import LinkError, LinkUrl, UdpLink, parse_url
 from mavhexa.params import ConfigError
@@ -59,6 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"where the dashboard listens (default 127.0.0.1:{WS_PORT}, +10*N with --instance)")
     p.add_argument("--ws-token", metavar="TOKEN",
                    help="the token the dashboard asks for (needed to listen beyond loopback)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing: a file with the 32-byte secret (raw, or 64 hex digits); "
+                        "unsigned frames that would change state are refused, ours are signed")
+    p.add_argument("--signing-strict", action="store_true",
+                   help="with a signing key, refuse unsigned HEARTBEAT and read-only requests too")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--version", action="version", version=f"mavhexa {__version__}")
     return p
@@ -134,6 +141,10 @@ def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, Tl
     persist = None
     if args.params:
         path = Path(args.params)
+        stale = remove_stale_temps(path)
+        if stale:
+            print(f"mavhexa: {path}: removed {len(stale)} temporary file(s) of an interrupted save",
+                  file=sys.stderr)
         if path.exists():
             tree, unknown = apply_file(registry, tree, path)
             if unknown:
@@ -144,8 +155,11 @@ def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, Tl
 
         def persist(values: dict[str, float], path: Path = path) -> None:
             save_file(path, values)
+    key = load_key(args.signing_key) if args.signing_key else None
     ap = Autopilot(tree, home=home, sysid=sysid, seed=args.seed, make_vehicle=vehicle_factory(),
                    persist=persist)
+    ap.signing.set_key(key)
+    ap.signing.unsigned_read_only = not args.signing_strict
     tlog = None
     if args.log:
         try:
@@ -189,8 +203,11 @@ async def serve(ap: Autopilot, links: list[UdpLink], speedup: float, tlog: TlogW
         runtime.on_tick.append(dashboard.publish)
     names = ", ".join(f"{link.url} (local {link.local[0]}:{link.local[1]})" for link in links)
     pace = "max" if math.isinf(speedup) else f"{speedup:g}x"
-    print(f"mavhexa {__version__}: sysid {ap.sysid}, {ap.tree.config.sim.rate_hz:g} Hz, speed-up {pace}, "
-          f"links {names}", file=sys.stderr, flush=True)
+    signing = ""
+    if ap.signing.active:
+        signing = ", signed (strict)" if not ap.signing.unsigned_read_only else ", signed"
+    print(f"mavhexa {__version__}: sysid {ap.sysid}, {ap.tree.config.sim.rate_hz:g} Hz, speed-up {pace}"
+          f"{signing}, links {names}", file=sys.stderr, flush=True)
     if dashboard is not None:
         print(f"mavhexa: dashboard {dashboard.url}", file=sys.stderr, flush=True)
     try:

@@ -34,6 +34,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.link.codec import CodecStats, PeerCodec
+from mavhexa.link.signing import timestamp_from_unix, unsigned_frame
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import UdpLink
 from mavhexa.vehicle import Vehicle
@@ -70,11 +71,13 @@ class RuntimeStats:
     tick_errors_s: deque = field(default_factory=lambda: deque(maxlen=ERRORS_KEPT))
     wall_s: float = 0.0
     rtf: float = 0.0              # simulated seconds per wall second, over the last RTF_WINDOW_S
+    kernel_dropped: int = 0       # datagrams the kernel shed (full receive buffers), all links
 
     def summary(self, codecs: list[CodecStats], sim_s: float, links: list[UdpLink]) -> str:
         malformed = sum(c.malformed for c in codecs)
         unknown = sum(c.unknown for c in codecs)
         dropped = sum(link.rx_dropped for link in links)
+        signing = sum(c.unsigned + c.bad_signature + c.replay for c in codecs)
         rtf = sim_s / self.wall_s if self.wall_s > 0 else 0.0
         errors = sorted(self.tick_errors_s)
         p50, p99 = ((1e3 * errors[int(q * (len(errors) - 1))] for q in (0.5, 0.99)) if errors
@@ -82,7 +85,8 @@ class RuntimeStats:
         return (f"{sim_s:.1f} s simulated in {self.wall_s:.1f} s ({rtf:.1f}x), {self.ticks} ticks, "
                 f"{self.late_ticks} late, {self.slips} slips, tick error p50 {p50:.3f} ms, "
                 f"p99 {p99:.3f} ms; {self.datagrams} datagrams in, "
-                f"{malformed} malformed, {unknown} unknown, {dropped} dropped")
+                f"{malformed} malformed, {unknown} unknown, {dropped} dropped, "
+                f"{self.kernel_dropped} shed by the kernel, {signing} refused by signing")
 
 
 class Runtime:
@@ -97,7 +101,7 @@ class Runtime:
         self.ap, self.links, self.tlog = autopilot, links, tlog
         self.dt_s = 1.0 / rate_hz
         self.speedup = speedup
-        self._clock = clock
+        self._clock, self._epoch = clock, epoch
         self._epoch_us = int(epoch() * 1e6)
         self.codecs: dict[Peer, PeerCodec] = {}
         self._log_codec = PeerCodec(autopilot.sysid, autopilot.compid)
@@ -105,6 +109,8 @@ class Runtime:
         self._next_link = 0
         self.paused = False
         self._wake_pending = False
+        self._shed_seen = 0  # inbox and kernel drops already told to the autopilot
+        self._kernel_drops: list[int] = []  # per link, as last read
         self.on_tick: list[Callable[[float], None]] = []  # called with the simulation time
 
     # ------------------------------------------------------------------ running
@@ -120,6 +126,7 @@ class Runtime:
         clock, stats = self._clock, self.stats
         start = t0 = clock()
         rtf_wall, rtf_sim = start, self.ap.time_s
+        self.ap.signing.advance_clock(timestamp_from_unix(self._epoch()))
         n = 0
         end_tick = math.inf if duration_s is None else round(duration_s / self.dt_s)
         try:
@@ -128,8 +135,11 @@ class Runtime:
                 if now - rtf_wall >= RTF_WINDOW_S:
                     stats.rtf = max(self.ap.time_s - rtf_sim, 0.0) / (now - rtf_wall)
                     rtf_wall, rtf_sim = now, self.ap.time_s
+                    self.ap.signing.advance_clock(timestamp_from_unix(self._epoch()))
+                    self._read_kernel_drops()
                 if self.paused:  # answer messages, do not tick; resume without a catch-up
                     self._pump()
+                    self._end_batch()
                     await asyncio.sleep(PAUSED_POLL_S)
                     t0 = clock() - n * period
                     continue
@@ -163,9 +173,11 @@ class Runtime:
                     now = clock()
                     if now >= batch_end:
                         break
+                self._end_batch()
                 await asyncio.sleep(0)
         finally:
             stats.wall_s = clock() - start
+            self._read_kernel_drops()
             for link in self.links:
                 link.on_datagram = None
 
@@ -178,6 +190,22 @@ class Runtime:
     def _pump_now(self) -> None:
         self._wake_pending = False
         self._pump()
+        self._end_batch()
+
+    def _end_batch(self) -> None:
+        """After a batch: the tlog reaches the file (so a kill -9 loses at most this batch),
+        and datagrams the inboxes shed are told to the autopilot."""
+        if self.tlog is not None:
+            self.tlog.flush()
+        shed = sum(link.rx_dropped for link in self.links) + sum(self._kernel_drops)
+        if shed > self._shed_seen:
+            self.ap.rejected("shed", shed - self._shed_seen)
+            self._shed_seen = shed
+
+    def _read_kernel_drops(self) -> None:
+        """What the kernel shed on each link since start (once per RTF window: it reads /proc)."""
+        self._kernel_drops = [link.kernel_drops() or 0 for link in self.links]
+        self.stats.kernel_dropped = sum(self._kernel_drops)
 
     def _run_hooks(self) -> None:
         """Per-tick hooks (the dashboard); one that raises is reported once and dropped, so a
@@ -193,7 +221,7 @@ class Runtime:
     # ------------------------------------------------------------------ datagrams
 
     def _add_peer(self, peer: Peer) -> None:
-        self.codecs[peer] = PeerCodec(self.ap.sysid, self.ap.compid)
+        self.codecs[peer] = PeerCodec(self.ap.sysid, self.ap.compid, self.ap.signing, link_id=peer[0])
         self.ap.connect(peer)
 
     def _pump(self) -> None:
@@ -221,9 +249,12 @@ class Runtime:
         if new or peer not in self.codecs:
             self._add_peer(peer)
         codec = self.codecs[peer]
-        for msg in codec.decode(data):
-            if self.tlog is not None:
-                self.tlog.write(self._stamp_us(), msg.get_msgbuf())
+        msgs = codec.decode(data)
+        for reason, count in codec.dropped.items():
+            self.ap.rejected(reason, count)
+        for msg in msgs:
+            if self.tlog is not None and msg.get_type() != "SETUP_SIGNING":  # never log a key
+                self.tlog.write(self._stamp_us(), unsigned_frame(msg))
             self._send(self.ap.handle(msg, peer))
 
     def _send(self, out: list[tuple[Any, Any]]) -> None:

@@ -27,12 +27,15 @@ from pymavlink.dialects.v20.development import MAVLINK_MSG_ID_CURRENT_MODE as CU
 from mavhexa.autopilot import commands
 from mavhexa.autopilot.battery import Battery, shaft_power_w
 from mavhexa.autopilot.failsafe import Failsafe
+from mavhexa.autopilot.missions import Missions
 from mavhexa.autopilot.modes import GuidedRequest, Mode, ModeMachine, prearm_failures
 from mavhexa.autopilot.params import ParamRegistry, ParamService, Tree
+from mavhexa.autopilot.rejects import RejectLog
 from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, check_distance,
                                          global_request, local_request)
 from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View
 from mavhexa.frames import geodetic_from_ned
+from mavhexa.link.signing import Signing, apply_setup_signing
 from mavhexa.model.environment import Environment
 from mavhexa.model.rotors import HEXA_PLUS
 from mavhexa.params import Disturbance
@@ -45,6 +48,7 @@ Geo = tuple[float, float, float]
 DEFAULT_HOME = (-35.363261, 149.165230, 584.0, 0.0)
 STATUSTEXT_LEN = 50
 REPEAT_QUIET_S = 2.0  # the same warning is not repeated within this (simulation) time
+QUIET_KEPT = 64       # warnings remembered for that; beyond, the expired ones are forgotten
 GUIDANCE_HZ = 100.0   # modes, battery and failsafes run at about this rate; physics every tick
 FTP_NAK, FTP_OPEN_RO = 129, 4
 FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
@@ -71,6 +75,7 @@ class Autopilot:
         self._pending: list[Out] = []  # messages queued by actions, sent with the next replies
         self._quiet: dict[str, float] = {}
         self.param_listeners: list[Callable[[str, float], None]] = []
+        self.missions = Missions(self)  # the mission protocol and AUTO's runner; a reset keeps the mission
         self._start()
         self.registry = ParamRegistry()
         self.params = ParamService(self.registry, lambda: self.tree,
@@ -78,6 +83,8 @@ class Autopilot:
         self.telemetry = Telemetry()
         self.counters = {"wrong_target": 0, "setpoints_refused": 0, "setpoints_ignored": 0,
                          "nan_setpoints": 0}
+        self.signing = Signing()  # MAVLink 2 signing (off until a key is set); the codecs share it
+        self.rejects = RejectLog()  # input the codecs refused (SYS_STATUS errors_*)
         self._statustext_id = 0
         self._configure(self.tree, None)
 
@@ -91,6 +98,8 @@ class Autopilot:
         self.battery = Battery(tree.settings.battery)
         self.failsafe = Failsafe(tree.settings.failsafe, tree.settings.battery)
         self.modes = ModeMachine(tree.settings.nav, tree.config, self.home_ned_m, self._yaw0, self.notify)
+        self.modes.auto = self.missions.runner
+        self.missions.runner.restart()
         self.gcs_last_s: float | None = None
         self._sig = self.vehicle.signals()
         self._last_setpoint: Setpoint | None = None
@@ -129,7 +138,7 @@ class Autopilot:
             self._guide(dt_s * self._every)
         self.vehicle.step(dt_s, self._last_setpoint, self.env)
         self.time_s += dt_s
-        out = self.params.drain()
+        out = self.params.drain() + self.missions.poll()
         due = self.telemetry.due(self.time_s)
         if due:
             self._sig = self.vehicle.signals()
@@ -219,7 +228,9 @@ class Autopilot:
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
                     enabled, health, r.omega_max_rad_s,
-                    len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2)
+                    len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2,
+                    mission=self.missions.runner.status(),
+                    rx_errors=self.rejects.sys_status_errors())
 
     # ------------------------------------------------------------------ actions (commands use these)
 
@@ -227,10 +238,18 @@ class Autopilot:
         """Queue a STATUSTEXT for every peer."""
         self._events.append((severity, text))
 
+    def rejected(self, reason: str, count: int = 1) -> None:
+        """Input a shell refused (a ``rejects.GROUPS`` reason): counted, reported now and then."""
+        text = self.rejects.add(reason, count, self.time_s)
+        if text is not None:
+            self.notify(mavlink.MAV_SEVERITY_WARNING, text)
+
     def warn_once(self, text: str) -> None:
         """A warning, not repeated within REPEAT_QUIET_S (for streamed bad input)."""
         last = self._quiet.get(text)
         if last is None or self.time_s - last >= REPEAT_QUIET_S:
+            if len(self._quiet) >= QUIET_KEPT:  # texts carry values from the input: keep few
+                self._quiet = {t: s for t, s in self._quiet.items() if self.time_s - s < REPEAT_QUIET_S}
             self._quiet[text] = self.time_s
             self.notify(mavlink.MAV_SEVERITY_WARNING, text)
 
@@ -338,13 +357,14 @@ class Autopilot:
         modes = self.modes
         alt = self.home_ned_m[2] - self.vehicle.kin.pos_ned_m[2]
         for req in self.failsafe.check(self.time_s, modes.armed, modes.flying, alt, self.gcs_last_s,
-                                       self.battery.state, self.vehicle.nan_rejects):
+                                       self.battery.state, self.vehicle.nan_rejects,
+                                       signals=self.vehicle.signals):
             self.notify(mavlink.MAV_SEVERITY_CRITICAL if req.mode else mavlink.MAV_SEVERITY_WARNING,
                         req.text)
             if req.mode is None or not modes.armed:
                 continue
-            if not modes.flying:
-                modes.disarm(True, "failsafe")
+            if not modes.flying or req.disarm:
+                modes.disarm(True, "crash" if req.disarm else "failsafe")
             elif modes.mode != Mode.LAND and modes.mode != req.mode:
                 modes.set_mode(req.mode)
         fs = self.tree.settings.failsafe
@@ -427,22 +447,9 @@ class Autopilot:
     def _on_param_set(self, msg: Any, peer: Any) -> list[Out]:
         return self.params.set(msg, peer)
 
-    def _on_mission_request_list(self, msg: Any, peer: Any) -> list[Out]:
-        return [(peer, mavlink.MAVLink_mission_count_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), 0, getattr(msg, "mission_type", 0)))]
-
-    def _on_mission_count(self, msg: Any, peer: Any) -> list[Out]:
-        ok = msg.count == 0
-        result = mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_UNSUPPORTED
-        if not ok:
-            self.notify(mavlink.MAV_SEVERITY_WARNING, "Missions are not supported yet")
-        return [(peer, mavlink.MAVLink_mission_ack_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), result, getattr(msg, "mission_type", 0)))]
-
-    def _on_mission_clear_all(self, msg: Any, peer: Any) -> list[Out]:
-        return [(peer, mavlink.MAVLink_mission_ack_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), mavlink.MAV_MISSION_ACCEPTED,
-            getattr(msg, "mission_type", 0)))]
+    def _on_mission(self, msg: Any, peer: Any) -> list[Out]:
+        """The mission protocol (missions.py)."""
+        return self.missions.handle(msg, peer)
 
     def _on_manual_control(self, msg: Any, peer: Any) -> list[Out]:
         def axis(v: int, centre: float = 0.0, span: float = 1000.0) -> float:
@@ -467,6 +474,11 @@ class Autopilot:
         if msg.tc1 != 0:
             return []
         return [(peer, mavlink.MAVLink_timesync_message(int(self.time_s * 1e9), msg.ts1))]
+
+    def _on_setup_signing(self, msg: Any, peer: Any) -> list[Out]:
+        done, text = apply_setup_signing(self.signing, msg, self.sysid, self.modes.armed)
+        self.notify(mavlink.MAV_SEVERITY_NOTICE if done else mavlink.MAV_SEVERITY_WARNING, text)
+        return []
 
     def _on_ftp(self, msg: Any, peer: Any) -> list[Out]:
         """MAVLink FTP is not implemented: NAK every request (MAVProxy then uses PARAM_*)."""
@@ -499,14 +511,21 @@ _HANDLERS: dict[str, Callable[[Autopilot, Any, Any], list[Out]]] = {
     "PARAM_REQUEST_LIST": Autopilot._on_param_request_list,
     "PARAM_REQUEST_READ": Autopilot._on_param_request_read,
     "PARAM_SET": Autopilot._on_param_set,
-    "MISSION_REQUEST_LIST": Autopilot._on_mission_request_list,
-    "MISSION_COUNT": Autopilot._on_mission_count,
-    "MISSION_CLEAR_ALL": Autopilot._on_mission_clear_all,
+    "MISSION_REQUEST_LIST": Autopilot._on_mission,
+    "MISSION_COUNT": Autopilot._on_mission,
+    "MISSION_CLEAR_ALL": Autopilot._on_mission,
+    "MISSION_ITEM": Autopilot._on_mission,
+    "MISSION_ITEM_INT": Autopilot._on_mission,
+    "MISSION_REQUEST": Autopilot._on_mission,
+    "MISSION_REQUEST_INT": Autopilot._on_mission,
+    "MISSION_ACK": Autopilot._on_mission,
+    "MISSION_SET_CURRENT": Autopilot._on_mission,
     "MANUAL_CONTROL": Autopilot._on_manual_control,
     "RC_CHANNELS_OVERRIDE": Autopilot._on_rc_override,
     "REQUEST_DATA_STREAM": Autopilot._on_request_data_stream,
     "TIMESYNC": Autopilot._on_timesync,
     "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
+    "SETUP_SIGNING": Autopilot._on_setup_signing,
 }
 
 #: message types the autopilot reacts to (for the docs)

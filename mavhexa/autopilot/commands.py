@@ -33,7 +33,9 @@ ACCEPTED, DENIED, FAILED, UNSUPPORTED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MA
 FORCE_MAGIC = (2989.0, 21196.0)  # COMPONENT_ARM_DISARM param2: force arm / force disarm
 INT32_MAX = 2**31 - 1
 #: MAV_STANDARD_MODE -> our mode, for DO_SET_STANDARD_MODE
-FROM_STANDARD = {1: Mode.LOITER, 4: Mode.ALT_HOLD, 5: Mode.RTL, 7: Mode.LAND}
+FROM_STANDARD = {1: Mode.LOITER, 4: Mode.ALT_HOLD, 5: Mode.RTL, 6: Mode.AUTO, 7: Mode.LAND}
+#: DO_CHANGE_SPEED param1 (speed type) -> the parameter it sets
+SPEED_PARAMS = {0: "GDN_SPD_XY", 1: "GDN_SPD_XY", 2: "GDN_SPD_UP", 3: "GDN_SPD_DN"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +153,15 @@ def nav_rtl(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 # --------------------------------------------------------------------------- guided targets
 
 
+def yaw_target_rad(angle_deg: float, direction: float, relative: float, yaw_rad: float) -> float:
+    """CONDITION_YAW's heading (rad): ``angle_deg`` absolute, or with ``relative`` != 0 a turn
+    from ``yaw_rad``, counter-clockwise if ``direction`` < 0."""
+    angle = math.radians(angle_deg)
+    if relative != 0.0:
+        angle = yaw_rad + (-angle if direction < 0 else angle)
+    return angle
+
+
 @handles(mavlink.MAV_CMD_CONDITION_YAW)
 def condition_yaw(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     """param1 angle (deg), param2 rate (ignored: the guidance yaw limits apply), param3
@@ -159,21 +170,17 @@ def condition_yaw(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
         return Reply(DENIED, "CONDITION_YAW: angle must be 0..360 deg")
     if ap.modes.mode != Mode.GUIDED or not ap.modes.flying:
         return Reply(FAILED, "CONDITION_YAW needs GUIDED and flying")
-    angle = math.radians(cmd.p1)
-    if cmd.p4 != 0.0:
-        angle = ap.yaw_rad() + (-angle if cmd.p3 < 0 else angle)
-    return Reply(*ap.guided(GuidedRequest(yaw_rad=angle)))
+    return Reply(*ap.guided(GuidedRequest(yaw_rad=yaw_target_rad(cmd.p1, cmd.p3, cmd.p4, ap.yaw_rad()))))
 
 
 @handles(mavlink.MAV_CMD_DO_CHANGE_SPEED)
 def do_change_speed(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     """param1 0/1 horizontal, 2 climb, 3 descent; param2 m/s (<= 0: no change)."""
-    names = {0: "GDN_SPD_XY", 1: "GDN_SPD_XY", 2: "GDN_SPD_UP", 3: "GDN_SPD_DN"}
-    if not _finite(cmd.p1, cmd.p2) or int(cmd.p1) not in names:
+    if not _finite(cmd.p1, cmd.p2) or int(cmd.p1) not in SPEED_PARAMS:
         return Reply(DENIED, "DO_CHANGE_SPEED: speed type must be 0..3")
     if cmd.p2 <= 0.0:
         return Reply(ACCEPTED)
-    return Reply(*ap.set_param(names[int(cmd.p1)], cmd.p2))
+    return Reply(*ap.set_param(SPEED_PARAMS[int(cmd.p1)], cmd.p2))
 
 
 @handles(mavlink.MAV_CMD_DO_REPOSITION)
@@ -215,6 +222,31 @@ def do_set_home(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     except SetpointRefused as exc:
         return Reply(DENIED, f"DO_SET_HOME {exc}")
     return Reply(*ap.set_home(ned))
+
+
+# --------------------------------------------------------------------------- missions
+
+
+@handles(mavlink.MAV_CMD_MISSION_START)
+def mission_start(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    """param1 first item (0: resume, or from 1 after a completed mission); param2 (last item)
+    is ignored. Armed: switches to AUTO and flies."""
+    if not _finite(cmd.p1):
+        return Reply(DENIED, "MISSION_START: first item must be finite")
+    return Reply(*ap.missions.runner.start(ap.modes, int(cmd.p1)))
+
+
+@handles(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
+def do_set_mission_current(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    """param1 item (-1: keep the current one), param2 1 resets a completed mission."""
+    if not _finite(cmd.p1, cmd.p2) or cmd.p1 < -1:
+        return Reply(DENIED, "DO_SET_MISSION_CURRENT: item must be -1 or a mission item")
+    runner = ap.missions.runner
+    seq = runner.seq if cmd.p1 == -1 else int(cmd.p1)
+    if cmd.p2 == 1.0:
+        runner.reset_completed()
+    ok, text = runner.set_current(ap.modes, seq)
+    return Reply(ACCEPTED if ok else DENIED, text)
 
 
 # --------------------------------------------------------------------------- messages

@@ -1,18 +1,29 @@
-"""Failsafes on simulation time: GCS heartbeat loss, the altitude fence, the battery, NaN guard.
+"""Failsafes on simulation time: GCS heartbeat loss, the altitude fence, the battery, NaN guard,
+loss of control and crashes.
 
 Each condition latches when it starts and asks once for its configured action (a mode, in
 ArduPilot's numbering of FS_GCS_ENABLE, FENCE_ACTION and BATT_FS_*_ACT); the autopilot
 applies it. Timing uses simulation time only, so a run at speed-up X needs a GCS heartbeat
 X times as often as a real-time one (or a larger FS_GCS_TIMEOUT); FS_GCS_ENABLE is 0 by default.
+
+Control: the vehicle tracks a shaped reference (``Signals.ref``) within centimetres in normal
+flight. When a disturbance beyond what the actuators can reject (a gust beyond the design
+bound, failed rotors) pushes it more than TRACK_LOST_M off for TRACK_LOST_S, the GCS is told it
+cannot hold the reference, and told again when it is back within TRACK_BACK_M. Off the
+reference *and on the ground* for CRASH_S while flying is a crash (ground contact at speed,
+thrust lost): the motors stop (disarm), as ArduCopter's crash check does.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from mavhexa.autopilot.battery import BatteryParams, BatteryState
 from mavhexa.autopilot.modes import Mode
 from mavhexa.params import Params, spec
+from mavhexa.vehicle import Signals
 
 #: FS_GCS_ENABLE -> mode (ArduPilot: 1 RTL, 2 continue mission/RTL, 3 SmartRTL/RTL,
 #: 4 SmartRTL/LAND, 5 LAND, 6 auto DO_LAND_START/RTL, 7 BRAKE/LAND)
@@ -25,6 +36,11 @@ BATTERY_ACTIONS = {1: Mode.LAND, 2: Mode.RTL, 3: Mode.RTL, 4: Mode.LAND}
 
 FENCE_HYSTERESIS_M = 1.0   # the fence breach clears this far below FENCE_ALT_MAX
 NAN_UNHEALTHY_S = 5.0      # the state counts as unhealthy this long after a NaN guard trip
+TRACK_LOST_M = 5.0         # this far from the shaped reference, the vehicle cannot hold it
+TRACK_LOST_S = 0.5         # ... for this long (simulation time)
+TRACK_BACK_M = 1.0         # back within this: control regained
+CRASH_S = 2.0              # off the reference on the ground this long while flying: a crash
+TRACK_PERIOD_S = 0.1       # how often the reference error is measured
 
 
 @dataclass(frozen=True)
@@ -40,10 +56,12 @@ class FailsafeParams(Params):
 
 @dataclass(frozen=True, slots=True)
 class Request:
-    """A failsafe that just started: what to say and the mode it asks for (None: say only)."""
+    """A failsafe that just started: what to say, the mode it asks for (None: say only), and
+    whether to stop the motors at once (a crash)."""
 
     text: str
     mode: Mode | None
+    disarm: bool = False
 
 
 class Failsafe:
@@ -58,15 +76,25 @@ class Failsafe:
         self._crit_since_s: float | None = None
         self._nan_rejects = 0
         self._nan_at_s: float | None = None
+        self.track_lost = False
+        self.crashed = False
+        self._track_at_s = -math.inf
+        self._off_since_s: float | None = None
+        self._down_since_s: float | None = None
 
     def healthy(self, now_s: float) -> bool:
         """False for a while after the NaN guard rejected a step."""
         return self._nan_at_s is None or now_s - self._nan_at_s > NAN_UNHEALTHY_S
 
     def check(self, now_s: float, armed: bool, flying: bool, alt_m: float,
-              gcs_last_s: float | None, battery: BatteryState, nan_rejects: int) -> list[Request]:
-        """The failsafes that start now (``alt_m`` above home, ``gcs_last_s`` None: no GCS yet)."""
+              gcs_last_s: float | None, battery: BatteryState, nan_rejects: int,
+              signals: Callable[[], Signals] | None = None) -> list[Request]:
+        """The failsafes that start now (``alt_m`` above home, ``gcs_last_s`` None: no GCS yet;
+        ``signals``: the vehicle's, read every TRACK_PERIOD_S for the control checks)."""
         out: list[Request] = []
+        if signals is not None and now_s - self._track_at_s >= TRACK_PERIOD_S:
+            self._track_at_s = now_s
+            out.extend(self._control(now_s, armed and flying, signals()))
         p = self.params
         if nan_rejects != self._nan_rejects:
             self._nan_rejects, self._nan_at_s = nan_rejects, now_s
@@ -86,6 +114,29 @@ class Failsafe:
         elif self.fence_breached and (not p.fence_enable or alt_m < p.fence_alt_max_m - FENCE_HYSTERESIS_M):
             self.fence_breached = False
         out.extend(self._battery(now_s, battery))
+        return out
+
+    def _control(self, now_s: float, flying: bool, sig: Signals) -> list[Request]:
+        """Loss of control (off the shaped reference) and crashes (off it, on the ground)."""
+        if not flying:  # nothing to hold: start afresh, quietly
+            self.track_lost = self.crashed = False
+            self._off_since_s = self._down_since_s = None
+            return []
+        err = reference_error_m(sig)
+        off = err > TRACK_LOST_M
+        down = off and bool(sig.on_ground)
+        self._off_since_s = _since(self._off_since_s, off, now_s)
+        self._down_since_s = _since(self._down_since_s, down, now_s)
+        out = []
+        if off and not self.track_lost and now_s - self._off_since_s >= TRACK_LOST_S:
+            self.track_lost = True
+            out.append(Request(f"Control lost: {err:.0f} m off the reference", None))
+        elif self.track_lost and err < TRACK_BACK_M:
+            self.track_lost = False
+            out.append(Request("Control regained", None))
+        if down and not self.crashed and now_s - self._down_since_s >= CRASH_S:
+            self.crashed = True
+            out.append(Request(f"Crash: down, {err:.0f} m off the reference", Mode.LAND, disarm=True))
         return out
 
     def _battery(self, now_s: float, b: BatteryState) -> list[Request]:
@@ -113,3 +164,15 @@ class Failsafe:
             setattr(self, attr, now_s)
             since = now_s
         return now_s - since >= self.battery_params.low_timer_s
+
+
+def _since(start_s: float | None, holds: bool, now_s: float) -> float | None:
+    """When a condition that ``holds`` now started (None while it does not)."""
+    return (now_s if start_s is None else start_s) if holds else None
+
+
+def reference_error_m(sig: Signals) -> float:
+    """How far the vehicle is from the reference it tracks (m); 0 with the motors off."""
+    if sig.setpoint is None:
+        return 0.0
+    return math.dist(sig.ref.pos_ned_m, sig.kin.pos_ned_m)

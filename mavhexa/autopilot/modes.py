@@ -16,6 +16,10 @@ Modes (ArduCopter numbers):
 - RTL (6): climb to RTL_ALT (if lower), fly home, land, disarm.
 - LAND (9): descend where it is (fast above 10 m, LAND_SPEED below), disarm on touchdown.
 - BRAKE (17): stop as hard as the limits allow, then hold.
+- AUTO (3): fly the uploaded mission. The :class:`Navigator` (the mission runner in
+  ``missions.py``) decides what each item does with the primitives :meth:`ModeMachine.climb_to`,
+  :meth:`~ModeMachine.fly_to`, :meth:`~ModeMachine.face`, :meth:`~ModeMachine.start_landing`
+  and :meth:`~ModeMachine.start_rtl`; without a navigator AUTO is refused.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -37,6 +42,7 @@ Notify = Callable[[int, str], None]
 
 LAND_DETECT_S = 1.0      # on the ground this long, with a target at the ground: landed
 TAKEOFF_DONE_M = 0.5     # takeoff is complete within this of the target altitude
+TAKEOFF_MIN_M, TAKEOFF_MAX_M = 0.5, 1000.0  # takeoff altitudes above home
 LEASH_M = 2.0            # a velocity carrot stays within this of the vehicle, per axis
 YAW_LEASH_RAD = 1.0      # and a yaw-rate carrot within this of the heading
 NEAR_GROUND_M = 0.5      # a target below this altitude means "on the ground"
@@ -65,11 +71,14 @@ class Mode(IntEnum):
 
 
 SUPPORTED: tuple[Mode, ...] = (Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD, Mode.RTL,
-                               Mode.LAND, Mode.BRAKE)
-ARMABLE = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
+                               Mode.LAND, Mode.BRAKE, Mode.AUTO)
+#: modes that take NAV_TAKEOFF (the command) on the ground
+USER_TAKEOFF = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
+#: modes that allow arming: AUTO too, as ArduCopter with AUTO_OPTIONS bit 0 (MISSION_START flies)
+ARMABLE = USER_TAKEOFF | {Mode.AUTO}
 STICK_MODES = frozenset((Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
 #: MAVLink standard modes (MAV_STANDARD_MODE) of our custom modes; others are NON_STANDARD (0)
-STANDARD_MODE = {Mode.LOITER: 1, Mode.ALT_HOLD: 4, Mode.RTL: 5, Mode.LAND: 7}
+STANDARD_MODE = {Mode.LOITER: 1, Mode.ALT_HOLD: 4, Mode.RTL: 5, Mode.AUTO: 6, Mode.LAND: 7}
 
 
 def mode_name(number: int) -> str:
@@ -140,6 +149,25 @@ class GuidedRequest:
     yaw_rate_rad_s: float | None = None
 
 
+class Navigator(Protocol):
+    """What AUTO asks of the mission runner (every call gets the ModeMachine)."""
+
+    def can_enter(self, modes: ModeMachine) -> str:
+        """Why AUTO cannot be entered now ("" if it can)."""
+
+    def enter(self, modes: ModeMachine) -> None:
+        """AUTO was entered."""
+
+    def exit(self, modes: ModeMachine) -> None:
+        """AUTO stops: another mode, or disarmed."""
+
+    def step(self, modes: ModeMachine, dt_s: float) -> None:
+        """One guidance step in AUTO while armed."""
+
+    def landed(self, modes: ModeMachine) -> None:
+        """The vehicle has just landed in AUTO."""
+
+
 def stopping_point(pos: Vec3, vel: Vec3, accel_xy: float, accel_z: float) -> Vec3:
     """Where the vehicle stops when it decelerates at the given limits (NED, m)."""
     acc = (accel_xy, accel_xy, accel_z)
@@ -161,6 +189,7 @@ class ModeMachine:
         self.rtl_stage = ""  # "climb", "return" or "land" while in RTL
         self.rtl_ceiling_m = math.inf
         self.target = Target(home_ned_m, yaw_rad)
+        self.auto: Navigator | None = None  # AUTO's mission runner, set by the autopilot
         self._ground_s = 0.0   # time on the ground with a ground target, while flying
         self._idle_s = 0.0     # time armed and idle on the ground
         self._vel_until_s = 0.0
@@ -173,6 +202,19 @@ class ModeMachine:
         self._now_s = 0.0
 
     # ------------------------------------------------------------------ state for others
+
+    @property
+    def pos_ned_m(self) -> Vec3:
+        """The vehicle's position at the latest step (NED, m)."""
+        return self._pos
+
+    @property
+    def vel_ned_m_s(self) -> Vec3:
+        return self._vel
+
+    @property
+    def yaw_rad(self) -> float:
+        return self._yaw
 
     def landed_state(self) -> int:
         """MAV_LANDED_STATE for EXTENDED_SYS_STATE."""
@@ -193,6 +235,10 @@ class ModeMachine:
         mode = Mode(number)
         if mode == self.mode:
             return mavlink.MAV_RESULT_ACCEPTED, ""
+        if mode == Mode.AUTO:
+            reason = self.auto.can_enter(self) if self.auto is not None else "AUTO refused: no mission"
+            if reason:
+                return mavlink.MAV_RESULT_FAILED, reason
         self._enter(mode)
         return mavlink.MAV_RESULT_ACCEPTED, ""
 
@@ -216,26 +262,32 @@ class ModeMachine:
             return mavlink.MAV_RESULT_FAILED, "Disarm refused: flying (force with 21196)"
         self.armed = self.flying = self.takeoff_active = False
         self.rtl_stage = ""
+        if self.mode == Mode.AUTO and self.auto is not None:
+            self.auto.exit(self)
         self.notify(mavlink.MAV_SEVERITY_INFO, "Disarming motors" + (f": {reason}" if reason else ""))
         return mavlink.MAV_RESULT_ACCEPTED, ""
 
     def takeoff(self, alt_m: float) -> tuple[int, str]:
         """Climb to ``alt_m`` above home from the ground; a repeat during the climb is harmless."""
-        if not math.isfinite(alt_m) or not 0.5 <= alt_m <= 1000.0:
-            return mavlink.MAV_RESULT_DENIED, "Takeoff altitude must be 0.5..1000 m"
+        if not math.isfinite(alt_m) or not TAKEOFF_MIN_M <= alt_m <= TAKEOFF_MAX_M:
+            return mavlink.MAV_RESULT_DENIED, f"Takeoff altitude must be {TAKEOFF_MIN_M:g}..{TAKEOFF_MAX_M:g} m"
         if not self.armed:
             return mavlink.MAV_RESULT_FAILED, "Takeoff refused: disarmed"
-        if self.mode not in ARMABLE:
+        if self.mode not in USER_TAKEOFF:
             return mavlink.MAV_RESULT_FAILED, f"Takeoff refused in {self.mode.name}"
         if self.flying:
             if self.takeoff_active:
                 return mavlink.MAV_RESULT_ACCEPTED, ""
             return mavlink.MAV_RESULT_FAILED, "Takeoff refused: already flying"
-        self.target.hold((self._pos[0], self._pos[1], self.home_ned_m[2] - alt_m), self._yaw)
+        self._lift_off(self.home_ned_m[2] - alt_m)
+        return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def _lift_off(self, z_ned_m: float) -> None:
+        """Climb straight up from the ground to ``z_ned_m``."""
+        self.target.hold((self._pos[0], self._pos[1], z_ned_m), self._yaw)
         self.flying, self.takeoff_active = True, True
         self._ground_s = 0.0
-        self.notify(mavlink.MAV_SEVERITY_INFO, f"Takeoff to {alt_m:.1f} m")
-        return mavlink.MAV_RESULT_ACCEPTED, ""
+        self.notify(mavlink.MAV_SEVERITY_INFO, f"Takeoff to {self.home_ned_m[2] - z_ned_m:.1f} m")
 
     def guided(self, req: GuidedRequest) -> bool:
         """Apply a GUIDED target change (already validated); False outside GUIDED."""
@@ -280,6 +332,39 @@ class ModeMachine:
     def set_home(self, home_ned_m: Vec3) -> None:
         self.home_ned_m = home_ned_m
 
+    # ------------------------------------------------------------------ AUTO's primitives
+
+    def climb_to(self, z_ned_m: float) -> None:
+        """Take off to ``z_ned_m`` (NED, m) from the ground, or climb to it in the air (never down)."""
+        self.rtl_stage = ""
+        if not self.flying:
+            self._lift_off(z_ned_m)
+        elif z_ned_m < self.target.pos[2]:
+            self.target.stop_carrots()
+            self.target.pos[2] = z_ned_m
+
+    def fly_to(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
+        """Fly to a position (NED, m) and heading (rad) and hold there."""
+        self.rtl_stage = ""
+        self.target.hold(pos_ned_m, wrap_pi(yaw_rad))
+
+    def face(self, yaw_rad: float) -> None:
+        """Turn to a heading (rad) where the vehicle is held."""
+        t = self.target
+        t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(yaw_rad), 0.0, False
+
+    def start_landing(self) -> None:
+        """Descend here as LAND does; the vehicle disarms on touchdown."""
+        t = self.target
+        t.hold((t.pos[0], t.pos[1], self._pos[2]), t.yaw)
+        self.rtl_stage = "land"
+        self._descend()
+
+    def start_rtl(self) -> None:
+        """Return as RTL does: climb to RTL_ALT (if lower), fly home, land, disarm."""
+        self.rtl_stage = "climb"
+        self.target.pos[2] = min(self._pos[2], self.home_ned_m[2] - self.rtl_alt_m())
+
     # ------------------------------------------------------------------ stepping
 
     def step(self, dt_s: float, now_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3, yaw_rad: float,
@@ -319,23 +404,29 @@ class ModeMachine:
             self.flying, self._ground_s, self._idle_s = False, 0.0, 0.0
             self.target.hold(self._pos, self._yaw)
             self.notify(mavlink.MAV_SEVERITY_INFO, "Landed")
-            if self.mode in (Mode.LAND, Mode.RTL):
+            if self.mode == Mode.AUTO and self.auto is not None:
+                self.auto.landed(self)
+            if self.mode in (Mode.LAND, Mode.RTL) or self.rtl_stage == "land":
                 self.disarm(False, "landed")
 
     # ------------------------------------------------------------------ per-mode logic
 
     def _enter(self, mode: Mode) -> None:
         g = self.config.guidance
+        leaving_auto = self.mode == Mode.AUTO
         self.mode, self.rtl_stage, self.takeoff_active = mode, "", False
+        if leaving_auto and self.auto is not None:
+            self.auto.exit(self)
         pos, yaw = self._pos, self._yaw
         if mode == Mode.BRAKE:
             pos = stopping_point(pos, self._vel, g.accel_xy_max_m_s2, g.accel_z_max_m_s2)
         self.target.hold(pos, yaw)
         if mode == Mode.RTL:
-            self.rtl_stage = "climb"
-            self.target.pos[2] = min(pos[2], self.home_ned_m[2] - self.rtl_alt_m())
+            self.start_rtl()
         elif mode == Mode.LAND:
             self._descend()
+        elif mode == Mode.AUTO and self.auto is not None:
+            self.auto.enter(self)
 
     def rtl_alt_m(self) -> float:
         """RTL_ALT, kept below the fence ceiling (:attr:`rtl_ceiling_m`, set by the autopilot)."""
@@ -359,6 +450,11 @@ class ModeMachine:
                 self._descend()
         elif mode == Mode.RTL and self.flying:
             self._fly_rtl()
+        elif mode == Mode.AUTO:
+            if self.auto is not None:
+                self.auto.step(self, dt_s)
+            if self.rtl_stage and self.flying:
+                self._fly_rtl()
 
     def _fly_sticks(self) -> None:
         g, t = self.config.guidance, self.target

@@ -36,6 +36,7 @@ from mavhexa.params import Config, ConfigError, Params, read_toml, spec
 NAME_MAX = 16
 DEG = 180.0 / math.pi
 PARAMS_PER_TICK = 10   # PARAM_VALUEs sent per tick while answering PARAM_REQUEST_LIST
+TEMP_SUFFIX = ".tmp"   # save_file's temporary files: .NAME.<random>.tmp beside the file
 NUMERIC_TYPES = frozenset(range(mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_REAL64 + 1))
 
 
@@ -370,7 +371,7 @@ def save_file(path: str | os.PathLike, values: dict[str, float]) -> None:
     """Write ``NAME VALUE`` lines atomically: a temporary file, fsync, rename, fsync the folder."""
     path = Path(path)
     text = "".join(f"{name} {value:.9g}\n" for name, value in sorted(values.items()))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent or ".")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
@@ -385,6 +386,16 @@ def save_file(path: str | os.PathLike, values: dict[str, float]) -> None:
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
+
+
+def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files that saves of ``path`` left behind when the process was
+    killed mid-save (the file itself is whole: the rename is atomic); the ones removed."""
+    path = Path(path)
+    stale = sorted((path.parent or Path(".")).glob(f".{path.name}.*{TEMP_SUFFIX}"))
+    for tmp in stale:
+        tmp.unlink(missing_ok=True)
+    return stale
 
 
 def load_file(path: str | os.PathLike) -> list[tuple[int, str, float]]:

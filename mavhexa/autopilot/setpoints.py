@@ -33,6 +33,7 @@ Geo = tuple[float, float, float]  # lat_deg, lon_deg, alt_m AMSL
 
 VEL_MAX_M_S = 50.0        # a velocity component above this is absurd
 YAW_RATE_MAX_RAD_S = 20.0
+BELOW_GROUND_MAX_M = 1.0  # a position target deeper than this under the ground is refused
 
 POS_BITS = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE,
             mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
@@ -162,10 +163,13 @@ def global_request(msg, yaw_rad: float, origin: Geo, home: Geo, pos_ned_m: Vec3)
 
 
 def check_distance(req: GuidedRequest, home_ned_m: Vec3, max_dist_m: float) -> None:
-    """Refuse a position target farther than ``max_dist_m`` from home (3-D)."""
+    """Refuse a position target farther than ``max_dist_m`` from home (3-D), or more than
+    BELOW_GROUND_MAX_M under the (flat) ground at z = 0."""
     pos = req.pos_ned_m
     if all(p is None for p in pos):
         return
+    if pos[2] is not None and pos[2] > BELOW_GROUND_MAX_M:
+        raise SetpointRefused(f"setpoint refused: {pos[2]:.0f} m below the ground")
     d = math.sqrt(sum((p - h) ** 2 for p, h in zip(pos, home_ned_m) if p is not None))
     if d > max_dist_m:
         raise SetpointRefused(f"setpoint refused: {d:.0f} m from home is beyond {max_dist_m:.0f} m")

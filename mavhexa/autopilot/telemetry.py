@@ -51,7 +51,22 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT)
+
+#: MISSION_CURRENT.mission_mode: in AUTO, or not
+MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
+
+
+@dataclass(frozen=True, slots=True)
+class MissionStatus:
+    """MISSION_CURRENT's content: the current item, the items (home excluded), MISSION_STATE_*,
+    and whether the vehicle is in AUTO."""
+
+    seq: int = 0
+    total: int = UINT16_MAX  # MAVLink: UINT16_MAX when there is no mission
+    state: int = mavlink.MISSION_STATE_NO_MISSION
+    mode: int = MISSION_MODE_SUSPENDED
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,6 +90,8 @@ class View:
     sensors_health: int
     omega_max_rad_s: float
     thrust_max_n: float
+    mission: MissionStatus = MissionStatus()
+    rx_errors: tuple[int, int, int, int, int] = (0, 0, 0, 0, 0)  # SYS_STATUS errors_comm, _count1..4
 
 
 def _ms(v: View) -> int:
@@ -110,7 +127,7 @@ def sys_status(v: View) -> Msg:
     b = v.battery
     return mavlink.MAVLink_sys_status_message(
         SENSORS, v.sensors_enabled, v.sensors_health, 0, int(b.voltage_v * 1000.0),
-        int(b.current_a * 100.0), int(round(b.remaining * 100.0)), 0, 0, 0, 0, 0, 0)
+        int(b.current_a * 100.0), int(round(b.remaining * 100.0)), 0, *v.rx_errors)
 
 
 def attitude(v: View) -> Msg:
@@ -264,6 +281,15 @@ def available_modes(v: View) -> list[Msg]:
             for i, m in enumerate(SUPPORTED, 1)]
 
 
+def mission_current_message(m: MissionStatus) -> Msg:
+    """MISSION_CURRENT (streamed, and broadcast at once when the current item changes)."""
+    return mavlink.MAVLink_mission_current_message(m.seq, m.total, m.state, m.mode)
+
+
+def mission_current(v: View) -> Msg:
+    return mission_current_message(v.mission)
+
+
 def autopilot_version(v: View) -> Msg:
     major, minor, patch = (int(x) for x in __version__.split(".")[:3])
     version = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
@@ -304,6 +330,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, battery_status, 1.0, DS.MAV_DATA_STREAM_EXTRA3),
     Stream(mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, extended_sys_state, 1.0,
            DS.MAV_DATA_STREAM_EXTENDED_STATUS),
+    Stream(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, mission_current, 1.0, DS.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream(mavlink.MAVLINK_MSG_ID_HOME_POSITION, home_position, 0.5, None),
     Stream(mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, named_value_float, 2.0, DS.MAV_DATA_STREAM_RAW_CONTROLLER),
     Stream(mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, debug_float_array, 10.0, DS.MAV_DATA_STREAM_RAW_CONTROLLER),

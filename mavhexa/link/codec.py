@@ -8,6 +8,11 @@ CRC or length checks are dropped and counted; nothing here raises on hostile inp
 
 Outgoing frames are MAVLink 2, except to a peer whose latest frame was MAVLink 1, which is
 answered in MAVLink 1 (messages with an id above 255 still go out as MAVLink 2).
+
+Signing (:mod:`mavhexa.link.signing`): every codec of a vehicle shares one
+:class:`~mavhexa.link.signing.Signing`. With a key set, each decoded frame is checked (signature,
+stream timestamp, read-only policy) and a refused one is dropped and counted like a malformed
+one; outgoing MAVLink 2 frames are signed with the codec's ``link_id``.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavhexa.link.signing import Signing, Verdict, read_only
 
 MAGIC_V1 = mavlink.PROTOCOL_MARKER_V1  # 0xFE
 
@@ -27,18 +34,39 @@ class CodecStats:
     messages: int = 0
     malformed: int = 0  # bad prefix, length, CRC or payload
     unknown: int = 0    # a message id this dialect does not know
+    unsigned: int = 0   # refused by signing: unsigned and not read-only
+    bad_signature: int = 0
+    replay: int = 0     # refused by signing: an old timestamp (replayed or stale)
     sent: int = 0
+
+    @property
+    def rejected(self) -> int:
+        """Frames dropped for any reason."""
+        return self.malformed + self.unknown + self.unsigned + self.bad_signature + self.replay
+
+
+#: a refusing signing verdict -> the CodecStats counter (and reject reason) it counts as
+_REFUSAL = {Verdict.UNSIGNED: "unsigned", Verdict.BAD_SIGNATURE: "bad_signature",
+            Verdict.REPLAY: "replay", Verdict.STALE: "replay"}
 
 
 class PeerCodec:
-    """Frames for one peer: decode its datagrams, encode messages to it with our identity."""
+    """Frames for one peer: decode its datagrams, encode messages to it with our identity.
 
-    def __init__(self, sysid: int, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1) -> None:
+    ``signing``: the vehicle's shared signing state (default: a private one, off);
+    ``link_id``: the link id our signed frames carry (the runtime's link index).
+    """
+
+    def __init__(self, sysid: int, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
+                 signing: Signing | None = None, link_id: int = 0) -> None:
         self._parser = mavlink.MAVLink(None, sysid, compid)
-        self._parser.robust_parsing = True
+        self._parser.robust_parsing = True  # no key here: signatures are checked by `signing`
         self._tx = mavlink.MAVLink(None, sysid, compid)
+        self.signing = signing if signing is not None else Signing()
+        self.link_id = link_id
         self.mavlink1 = False  # the peer's latest frame was MAVLink 1
         self.stats = CodecStats()
+        self.dropped: dict[str, int] = {}  # reason -> frames dropped from the latest datagram
 
     def decode(self, data: bytes) -> list[mavlink.MAVLink_message]:
         """The valid messages in one datagram; everything else is counted and dropped."""
@@ -47,29 +75,48 @@ class PeerCodec:
         p.expected_length = mavlink.HEADER_LEN_V1 + 2
         p.have_prefix_error = False
         self.stats.datagrams += 1
+        self.dropped = {}
         out: list[mavlink.MAVLink_message] = []
         try:
             msgs = p.parse_buffer(data) or []
         except Exception:  # pymavlink raises a few non-MAVError types on mangled frames
-            self.stats.malformed += 1
+            self._drop("malformed")
             return out
+        signing = self.signing
         for msg in msgs:
             if isinstance(msg, mavlink.MAVLink_bad_data):
-                self.stats.malformed += 1
+                self._drop("malformed")
             elif isinstance(msg, mavlink.MAVLink_unknown):
-                self.stats.unknown += 1
+                self._drop("unknown")
             else:
-                self.mavlink1 = msg.get_msgbuf()[0] == MAGIC_V1
+                frame = msg.get_msgbuf()
+                if signing.active:
+                    verdict = signing.check(bytes(frame), msg.get_srcSystem(), msg.get_srcComponent(),
+                                            read_only(msg))
+                    if not verdict.accepted:
+                        self._drop(_REFUSAL[verdict])
+                        continue
+                    msg._signed = verdict is Verdict.SIGNED  # as pymavlink's own check sets it
+                self.mavlink1 = frame[0] == MAGIC_V1
                 out.append(msg)
         if p.buf_len() > 0:  # a truncated frame at the end of the datagram
-            self.stats.malformed += 1
+            self._drop("malformed")
         self.stats.messages += len(out)
         return out
+
+    def _drop(self, reason: str) -> None:
+        setattr(self.stats, reason, getattr(self.stats, reason) + 1)
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
 
     def encode(self, msg: mavlink.MAVLink_message) -> bytes:
         """One frame carrying ``msg`` from us, with this peer's next sequence number."""
         tx = self._tx
         v1 = self.mavlink1 and msg.get_msgId() < 256
+        sign = tx.signing
+        sign.sign_outgoing = self.signing.active and not v1  # MAVLink 1 cannot be signed
+        if sign.sign_outgoing:
+            sign.secret_key, sign.link_id = self.signing.key, self.link_id
+            sign.timestamp = self.signing.next_timestamp()
         buf = msg.pack(tx, force_mavlink1=v1)
         tx.seq = (tx.seq + 1) % 256
         self.stats.sent += 1

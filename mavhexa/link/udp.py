@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import ipaddress
+import os
 import socket
 from collections import deque
 from collections.abc import Callable
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 Addr = tuple[str, int]
 
 INBOX_MAX = 4096   # queued datagrams per endpoint; beyond this the oldest are dropped
+PROC_NET_UDP = "/proc/net/udp"  # Linux: per-socket counts of datagrams the kernel dropped
 PEERS_MAX = 16     # udpin peers remembered per endpoint; the least recently heard goes first
 
 
@@ -119,6 +121,22 @@ class UdpLink(asyncio.DatagramProtocol):
 
     def error_received(self, exc: Exception) -> None:
         self.tx_errors += 1  # ICMP port unreachable and friends: keep going
+
+    def kernel_drops(self) -> int | None:
+        """Datagrams the kernel dropped for this socket (its receive buffer was full), from
+        /proc/net/udp: the shedding under a flood happens there. None where unavailable."""
+        if self.transport is None:
+            return None
+        try:
+            inode = str(os.fstat(self.transport.get_extra_info("socket").fileno()).st_ino)
+            with open(PROC_NET_UDP) as fh:
+                for line in fh:
+                    fields = line.split()
+                    if len(fields) > 12 and fields[9] == inode:
+                        return int(fields[12])
+        except (OSError, ValueError):
+            pass
+        return None
 
     # ------------------------------------------------------------------ peers and sending
 

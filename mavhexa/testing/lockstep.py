@@ -60,7 +60,7 @@ class LockstepSim:
         self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed,
                                    make_vehicle=vehicle_factory())
         self.dt_s = 1.0 / tree.config.sim.rate_hz
-        self._codec = PeerCodec(sysid)
+        self._codec = PeerCodec(sysid, signing=self.autopilot.signing)
         self._rx = mavlink.MAVLink(None, GCS_SYSID, GCS_COMPID)  # parses what the vehicle sends
         self._rx.robust_parsing = True
         self.mav = mavlink.MAVLink(_ToVehicle(self), GCS_SYSID, GCS_COMPID)
@@ -84,8 +84,12 @@ class LockstepSim:
         return mavutil.mode_mapping_byname(mavlink.MAV_TYPE_HEXAROTOR)
 
     def deliver(self, datagram: bytes) -> None:
-        """One datagram from the test to the vehicle; its replies land in the inbox."""
-        for msg in self._codec.decode(datagram):
+        """One datagram from the test to the vehicle; its replies land in the inbox. Frames the
+        codec refuses are told to the autopilot, as the runtime does."""
+        msgs = self._codec.decode(datagram)
+        for reason, count in self._codec.dropped.items():
+            self.autopilot.rejected(reason, count)
+        for msg in msgs:
             self._receive(self.autopilot.handle(msg, PEER))
 
     def send(self, msg: Any) -> None:

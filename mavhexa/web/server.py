@@ -37,6 +37,7 @@ WRITE_LIMIT_BYTES = 32 * 1024  # per-client websocket write buffer (high-water m
 SEND_BUFFER_BYTES = 32 * 1024  # per-client kernel send buffer (SO_SNDBUF; Linux doubles it):
                                # without it, autotuning lets megabytes of stale frames queue
 EVENT_QUEUE = 64             # replies and param changes waiting per client (oldest dropped)
+MAX_CLIENTS = 32             # websocket clients at once; more are refused (503, or close 1013)
 CLOSE_TIMEOUT_S = 1.0        # a client that does not answer the closing handshake is cut off
 STATUS_EVERY_S = 0.5         # wall time without frames after which a status message goes out
 TIME_SLACK = 1e-7            # fraction of a frame period: tick-sum rounding still counts as due
@@ -259,6 +260,8 @@ class Dashboard:
             return connection.respond(refusal.status, refusal.reason + "\n")
         route = request.path.partition("?")[0]
         if route == WS_PATH:
+            if len(self._clients) >= MAX_CLIENTS:
+                return connection.respond(503, f"at most {MAX_CLIENTS} dashboard clients at once\n")
             return None  # go on with the websocket handshake
         asset = self._assets.get(route)
         if asset is None:
@@ -269,6 +272,9 @@ class Dashboard:
         sock = ws.transport.get_extra_info("socket")
         if sock is not None:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
+        if len(self._clients) >= MAX_CLIENTS:  # handshakes that raced past the 503
+            await ws.close(1013, "too many dashboard clients")
+            return
         client = _Client(ws)
         client.offer_event(frames.encode(frames.hello_message(
             self.rate_hz, controls.MAX_MESSAGE_BYTES, controls.ROTOR_COUNT)))

@@ -205,14 +205,16 @@ def test_set_home_and_rtl_goes_there(gcs):
 
 
 def test_mission_protocol_minimal(gcs):
+    """Item 0 is home (ArduPilot): no mission counts 1; fence and rally count 0 (the full
+    protocol is in test_missions.py)."""
     replies = gcs.send(gcs.tx.mission_request_list_encode(1, 1, 0))
-    assert [(m.get_type(), m.count) for m in replies] == [("MISSION_COUNT", 0)]
+    assert [(m.get_type(), m.count) for m in replies] == [("MISSION_COUNT", 1)]
     fence = gcs.send(gcs.tx.mission_request_list_encode(1, 1, mavlink.MAV_MISSION_TYPE_FENCE))
-    assert fence[0].mission_type == mavlink.MAV_MISSION_TYPE_FENCE
+    assert fence[0].mission_type == mavlink.MAV_MISSION_TYPE_FENCE and fence[0].count == 0
     ack = gcs.send(gcs.tx.mission_count_encode(1, 1, 0, 0))
     assert ack[0].get_type() == "MISSION_ACK" and ack[0].type == mavlink.MAV_MISSION_ACCEPTED
-    ack = gcs.send(gcs.tx.mission_count_encode(1, 1, 3, 0))
-    assert ack[0].type == mavlink.MAV_MISSION_UNSUPPORTED
+    req = gcs.send(gcs.tx.mission_count_encode(1, 1, 3, 0))
+    assert [(m.get_type(), m.seq) for m in req] == [("MISSION_REQUEST_INT", 0)]
 
 
 def test_timesync_and_ftp_nak(gcs):

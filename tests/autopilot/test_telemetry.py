@@ -98,7 +98,10 @@ def test_request_message_autopilot_version_capabilities(gcs):
     assert v.capabilities == CAPABILITIES
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT  # no missions yet
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT  # legacy MISSION_ITEM too
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
 
 

@@ -1,0 +1,56 @@
+"""Input the link layer refused: counted for SYS_STATUS, summed up in a rate-limited STATUSTEXT.
+
+The shells (the runtime, LockstepSim) tell the autopilot (``Autopilot.rejected``) of every frame
+a codec dropped and of every datagram a full inbox shed. SYS_STATUS carries the totals since
+start, each saturating at 65535:
+
+- ``errors_comm``: everything refused or shed;
+- ``errors_count1``: framing (a bad prefix, length or CRC, a truncated frame, an unknown id);
+- ``errors_count2``: signing (unsigned and not read-only, a bad signature, a replay or stale
+  timestamp);
+- ``errors_count3``: shed (datagrams dropped unread by a full inbox during a flood).
+
+A STATUSTEXT ("Refused 37 frames: 30 malformed, 7 unsigned") sums up what was refused since the
+previous one, at most once every :data:`REPORT_EVERY_S` of simulation time.
+"""
+
+from __future__ import annotations
+
+import math
+
+REPORT_EVERY_S = 5.0
+UINT16_MAX = 65535
+#: reason -> SYS_STATUS group: 0 framing (errors_count1), 1 signing (2), 2 shed (3)
+GROUPS = {"malformed": 0, "unknown": 0, "unsigned": 1, "bad_signature": 1, "replay": 1, "shed": 2}
+
+
+class RejectLog:
+    """Totals by reason, and the refusals not yet reported."""
+
+    def __init__(self) -> None:
+        self.totals = dict.fromkeys(GROUPS, 0)
+        self._pending: dict[str, int] = {}
+        self._reported_s = -math.inf
+
+    @property
+    def total(self) -> int:
+        return sum(self.totals.values())
+
+    def add(self, reason: str, count: int, now_s: float) -> str | None:
+        """Count ``count`` refusals for ``reason`` (a GROUPS key) at simulation time ``now_s``;
+        the report text if one is due."""
+        self.totals[reason] += count
+        self._pending[reason] = self._pending.get(reason, 0) + count
+        if now_s - self._reported_s < REPORT_EVERY_S:
+            return None
+        self._reported_s = now_s
+        pending, self._pending = self._pending, {}
+        detail = ", ".join(f"{n} {name}" for name, n in sorted(pending.items(), key=lambda kv: -kv[1]))
+        return f"Refused {sum(pending.values())} frames: {detail}"
+
+    def sys_status_errors(self) -> tuple[int, int, int, int, int]:
+        """SYS_STATUS (errors_comm, errors_count1, .._count2, .._count3, .._count4)."""
+        groups = [0, 0, 0]
+        for name, n in self.totals.items():
+            groups[GROUPS[name]] += n
+        return tuple(min(v, UINT16_MAX) for v in (sum(groups), *groups, 0))  # type: ignore[return-value]
