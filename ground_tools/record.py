@@ -3,13 +3,14 @@
     python -m ground_tools.record --out flight.tlog [--connect URL] [--seconds S] [--rate HZ]
 
 The tlog is the standard format (MAVProxy, QGroundControl, pymavlink): each message as an
-8-byte big-endian microsecond timestamp followed by its raw frame, written by pymavlink.
+8-byte big-endian microsecond timestamp (wall clock) followed by its raw frame.
 Recording stops after ``--seconds`` of vehicle time, or on Ctrl-C; the file is flushed once a
 second, so a killed recorder leaves everything up to the last second readable.
 """
 
 from __future__ import annotations
 
+import struct
 import time
 
 from pymavlink import mavutil
@@ -26,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="ask for all streams at this rate, Hz (REQUEST_DATA_STREAM); 0 asks nothing")
     args = parser.parse_args(argv)
     conn = connect(args.connect, args.timeout)
-    conn.setup_logfile(args.out)
+    log = open(args.out, "wb")
     if args.rate > 0:
         conn.mav.request_data_stream_send(conn.target_system, conn.target_component,
                                           mavutil.mavlink.MAV_DATA_STREAM_ALL, args.rate, 1)
@@ -36,10 +37,11 @@ def main(argv: list[str] | None = None) -> int:
         while True:
             msg = conn.recv_match(blocking=True, timeout=0.5)
             if time.monotonic() - last_flush > 1.0:
-                conn.logfile.flush()
+                log.flush()
                 last_flush = time.monotonic()
-            if msg is None:
+            if msg is None or msg.get_type() == "BAD_DATA":
                 continue
+            log.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
             count += 1
             boot_ms = getattr(msg, "time_boot_ms", None)
             if boot_ms is not None and msg.get_srcSystem() == conn.target_system:
@@ -51,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         progress.close()
-        conn.logfile.close()
+        log.close()
     print(f"recorded {count} messages to {args.out}")
     return 0
 

@@ -97,3 +97,15 @@ def test_disturb_sets_parameters_on_a_running_vehicle(mavhexa_vehicle):
     lines = proc.stdout.splitlines()
     assert "SIM_WIND_SPD = 6" in lines and "SIM_DIST_FE = 2" in lines
     assert "SIM_WIND_DIR = 0  (refused: kept)" in lines
+
+
+@pytest.mark.mavhexa(speedup=10)
+def test_record_writes_a_tlog_that_report_reads(mavhexa_vehicle, tmp_path):
+    tlog = tmp_path / "rec.tlog"
+    proc = run_tool("record", "--connect", mavhexa_vehicle.api_url, "--out", str(tlog),
+                    "--seconds", "5", timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    flight = report.read_tlog(tlog)
+    t = np.asarray(flight.att.t)
+    assert 3.0 <= t[-1] - t[0] <= 6.0  # about 5 s of vehicle time, at 10x in half a second
+    assert len(flight.pos.t) > 20
