@@ -20,7 +20,7 @@ from mavhexa import __version__
 from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
 from mavhexa.autopilot.params import (ParamRegistry, Tree, apply_file, load_tree, remove_stale_temps,
                                       save_file)
-from mavhexa.link.signing import load_key
+from mavhexa.link.signing import KEY_LEN, SigningKeyError, parse_key
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import LinkError, LinkUrl, UdpLink, parse_url
 from mavhexa.params import ConfigError
@@ -118,6 +118,17 @@ def link_urls(args: argparse.Namespace) -> list[LinkUrl]:
     return [LinkUrl("udpout", "127.0.0.1", GCS_PORT + step), LinkUrl("udpout", "127.0.0.1", API_PORT + step)]
 
 
+def load_signing_key(path: str) -> bytes:
+    """The secret in a --signing-key file (32 raw bytes or 64 hex digits); SigningKeyError
+    (one line) says why not."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(4 * KEY_LEN + 1)
+    except OSError as exc:
+        raise SigningKeyError(f"--signing-key {path}: {exc.strerror}") from None
+    return parse_key(data, f"--signing-key {path}")
+
+
 def build_tree(args: argparse.Namespace) -> Tree:
     tree = load_tree(args.config) if args.config else Tree()
     sim = tree.config.sim
@@ -155,7 +166,7 @@ def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, Tl
 
         def persist(values: dict[str, float], path: Path = path) -> None:
             save_file(path, values)
-    key = load_key(args.signing_key) if args.signing_key else None
+    key = load_signing_key(args.signing_key) if args.signing_key else None
     ap = Autopilot(tree, home=home, sysid=sysid, seed=args.seed, make_vehicle=vehicle_factory(),
                    persist=persist)
     ap.signing.set_key(key)

@@ -7,7 +7,9 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "mavhexa"
 CORE = [ROOT / "params.py", ROOT / "frames.py", ROOT / "vehicle.py", ROOT / "fast.py",
-        *sorted((ROOT / "model").glob("*.py")), *sorted((ROOT / "control").glob("*.py"))]
+        *sorted((ROOT / "model").glob("*.py")), *sorted((ROOT / "control").glob("*.py")),
+        ROOT / "link" / "codec.py", ROOT / "link" / "signing.py", ROOT / "autopilot" / "rejects.py",
+        ROOT / "autopilot" / "failsafe.py"]
 FORBIDDEN_MODULES = {"asyncio", "socket", "time", "random", "datetime", "threading", "select",
                      "selectors", "subprocess"}
 GLOBAL_RANDOM = {"seed", "rand", "randn", "random", "normal", "uniform", "randint", "choice"}

@@ -11,7 +11,6 @@ to run, or a check came out wrong; it never depends on timing.
 from __future__ import annotations
 
 import json
-import sys
 import time
 import traceback
 from collections.abc import Callable

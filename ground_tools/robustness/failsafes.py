@@ -189,8 +189,8 @@ def two_rotors(pair: tuple[int, int]) -> dict:
     """Motors ``pair`` fail together in a 10 m hover: can it hold, and land under control?"""
     figures, f = failed_rotors(pair)
     opposite = abs(pair[0] - pair[1]) == 1 and min(pair) % 2 == 0
-    out = {"scenario": f"rotors {pair[0] + 1} and {pair[1] + 1} failed ({'opposite' if opposite else 'adjacent'})",
-           **figures}
+    kind = "opposite" if opposite else "adjacent"
+    out = {"scenario": f"rotors {pair[0] + 1} and {pair[1] + 1} failed ({kind})", **figures}
     controlled = (out["hover_max_dev_m"] < 1.0 and out["descent_max_tilt_deg"] < 20
                   and out["landed_disarmed"] and (out["touchdown_m_s"] or 0.0) < 2.0)
     out["outcome"] = ("controlled descent and landing" if controlled else
@@ -226,7 +226,8 @@ def fence() -> dict:
     inside = None if breach is None else f.first(lambda i: f.t_s[i] > breach and alt[i] < ceiling - 1.0)
     out = {"scenario": "altitude fence breach", "fence_alt_max_m": ceiling, "peak_alt_m": round(max(alt), 2),
            "breach_s": _round(breach), "rtl": f.first(lambda i: f.mode[i] == Mode.RTL) is not None,
-           "back_inside_after_s": _round(None if inside is None else inside - breach), **_landed_outcome(f, sim)}
+           "back_inside_after_s": _round(None if inside is None else inside - breach),
+           **_landed_outcome(f, sim)}
     out["ok"] = out["rtl"] and inside is not None and out["landed_disarmed"]
     out["outcome"] = f"RTL, back inside after {out['back_inside_after_s']} s" if out["ok"] else "stayed out"
     return out

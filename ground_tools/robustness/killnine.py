@@ -2,7 +2,9 @@
 
 - :func:`param_kill`: ``python -m mavhexa --params FILE`` gets a flood of PARAM_SETs (two
   parameters set to the same counter in turn, so every complete save holds a pair (n, n) or
-  (n, n-1)) and is SIGKILLed at a random moment. The file must then parse line by line, hold
+  (n, n-1); the rate is one the vehicle keeps up with, so no PARAM_SET is lost on the way) and
+  is SIGKILLed at a random moment, most likely during a save (the vehicle spends much of its
+  time saving). The file must then parse line by line, hold
   every parameter, and its pair must come from one complete save. The next start removes the
   temporary file a killed save may leave.
 - :func:`tlog_kill`: a flying vehicle is SIGKILLed; its tlog must parse with pymavlink to the
@@ -27,7 +29,7 @@ from mavhexa.testing.process import VehicleProcess
 m = mavlink
 PAIR = ("SIM_DIST_FN", "SIM_DIST_FE")  # N, range +-1000: counter / 100 fits
 SCALE = 100.0
-FLOOD_PER_S = 4000.0
+FLOOD_PER_S = 1000.0  # PARAM_SETs per second: about what the vehicle saves, so none is lost
 
 
 def _flood_param_sets(port: int, seconds: float) -> int:
@@ -38,8 +40,8 @@ def _flood_param_sets(port: int, seconds: float) -> int:
         while time.monotonic() < end:
             n += 1
             for name in PAIR:
-                frame = mav.param_set_encode(1, 1, name.encode(), n / SCALE, m.MAV_PARAM_TYPE_REAL32).pack(mav)
-                s.sendto(frame, ("127.0.0.1", port))
+                msg = mav.param_set_encode(1, 1, name.encode(), n / SCALE, m.MAV_PARAM_TYPE_REAL32)
+                s.sendto(msg.pack(mav), ("127.0.0.1", port))
             time.sleep(2.0 / FLOOD_PER_S)
     return n
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import enum
 import hashlib
 import hmac
-import os
 import re
 import struct
 from collections import OrderedDict
@@ -117,16 +116,6 @@ def parse_key(data: bytes, what: str = "key") -> bytes:
     if key == bytes(KEY_LEN):
         raise SigningKeyError(f"{what}: an all-zero key means 'signing off'; use a random key")
     return key
-
-
-def load_key(path: str | os.PathLike) -> bytes:
-    """The secret in a key file (32 raw bytes or 64 hex digits); SigningKeyError says why not."""
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(4 * KEY_LEN + 1)
-    except OSError as exc:
-        raise SigningKeyError(f"--signing-key {path}: {exc.strerror}") from None
-    return parse_key(data, f"--signing-key {path}")
 
 
 def unsigned_frame(msg: Any) -> bytes:

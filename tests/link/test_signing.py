@@ -5,8 +5,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.link import signing
 from mavhexa.link.codec import PeerCodec
+from mavhexa.cli import load_signing_key
 from mavhexa.link.signing import (NEW_STREAM_BEHIND_MAX, STREAMS_MAX, Signing, SigningKeyError,
-                                  Verdict, apply_setup_signing, load_key, parse_key, read_only,
+                                  Verdict, apply_setup_signing, parse_key, read_only,
                                   timestamp_from_unix, unsigned_frame)
 
 KEY = bytes(range(1, 33))
@@ -169,10 +170,10 @@ def test_key_files_raw_or_hex(tmp_path):
     hexa.write_text(KEY.hex().upper() + "\n")
     bad.write_text("not a key\n")
     zero.write_bytes(bytes(32))
-    assert load_key(raw) == KEY and load_key(hexa) == KEY
+    assert load_signing_key(raw) == KEY and load_signing_key(hexa) == KEY
     for path, words in ((bad, "64 hex digits"), (zero, "all-zero"), (tmp_path / "missing", "No such file")):
         with pytest.raises(SigningKeyError, match=words) as err:
-            load_key(path)
+            load_signing_key(path)
         assert str(path) in str(err.value) and "\n" not in str(err.value)
     with pytest.raises(SigningKeyError):
         parse_key(KEY.hex()[:-2].encode())
@@ -186,7 +187,8 @@ def test_setup_signing_sets_clears_and_refuses():
     assert apply_setup_signing(s, mav.setup_signing_encode(0, 0, list(KEY), T0), 1, False)[0] is False
     assert apply_setup_signing(s, msg, 1, armed=False) == (True, "Signing key set")
     assert s.key == KEY and s.timestamp == T0
-    assert apply_setup_signing(s, mav.setup_signing_encode(1, 1, [0] * 32, 0), 1, False) == (True, "Signing off")
+    off = mav.setup_signing_encode(1, 1, [0] * 32, 0)
+    assert apply_setup_signing(s, off, 1, False) == (True, "Signing off")
     assert not s.active
 
 

@@ -17,13 +17,14 @@ def test_ci_size_report_has_every_figure_and_no_crash():
     assert set(CAMPAIGNS) <= set(report) and report["size"] == "ci"
     s = report["summary"]
     assert s["campaign_errors"] == [], [report[n] for n in s["campaign_errors"]]
-    assert s["crashes"] == 0 and s["fuzz_problems"] == [] and s["datagrams"] >= 5000
+    assert s["crashes"] == 0 and s["fuzz_problems"] == [] and s["datagrams"] >= 5000, report["fuzz"]
     assert 0 < s["rejected"] < s["datagrams"]
     assert s["signing_tried"] > 10 and s["signing_failures"] == []
     assert s["signing_refused"] == report["signing"]["expected_refused"]
-    assert len(s["failsafes"]) == len(report["failsafes"]) >= 15 and s["failsafes_not_ok"] == []
+    assert len(s["failsafes"]) == len(report["failsafes"]) >= 15
+    assert s["failsafes_not_ok"] == [], [r for r in report["failsafes"] if not r["ok"]]
     assert all({"scenario", "outcome", "ok"} <= set(r) for r in report["failsafes"])
-    assert s["kill9_param_files_valid"] == s["kill9_param_kills"] > 0 and s["kill9_tlog_ok"]
+    assert s["kill9_param_files_valid"] == s["kill9_param_kills"] > 0 and s["kill9_tlog_ok"], report["kill9"]
     flood = report["load"]["flood"]
     assert {"rate_held_per_s", "longest_step", "steps"} <= set(flood)
     assert all({"late_fraction", "ack_p99_ms", "attitude_max_gap_ms", "sent", "handled"} <= set(step)
