@@ -13,13 +13,13 @@ import asyncio
 import math
 import signal
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mavhexa import __version__
 from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
-from mavhexa.autopilot.params import (ParamRegistry, Tree, apply_file, load_tree, remove_stale_temps,
-                                      save_file)
+from mavhexa.autopilot.params import ParamRegistry, Tree, apply_file, load_tree, remove_stale_temps
+from mavhexa.link.paramfile import ParamStore
 from mavhexa.link.signing import KEY_LEN, SigningKeyError, parse_key
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import LinkError, LinkUrl, UdpLink, parse_url
@@ -139,7 +139,18 @@ def build_tree(args: argparse.Namespace) -> Tree:
     return replace(tree, config=replace(tree.config, sim=sim))
 
 
-def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, TlogWriter | None]:
+@dataclass
+class Built:
+    """What the command line asks for, built; the sockets are not bound yet."""
+
+    ap: Autopilot
+    links: list[UdpLink]
+    speedup: float
+    tlog: TlogWriter | None = None
+    store: ParamStore | None = None  # the --params file, saved off the loop
+
+
+def build(args: argparse.Namespace) -> Built:
     """Everything but the sockets' binding, from the command line; raises on bad input."""
     speedup = parse_speedup(args.speedup)
     home = parse_home(args.home) if args.home else DEFAULT_HOME
@@ -149,7 +160,7 @@ def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, Tl
     urls = link_urls(args)
     tree = build_tree(args)
     registry = ParamRegistry()
-    persist = None
+    store = None
     if args.params:
         path = Path(args.params)
         stale = remove_stale_temps(path)
@@ -163,12 +174,11 @@ def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, Tl
                       file=sys.stderr)
         elif not path.parent.is_dir():
             raise ConfigError(f"--params {path}: folder {path.parent} does not exist")
-
-        def persist(values: dict[str, float], path: Path = path) -> None:
-            save_file(path, values)
     key = load_signing_key(args.signing_key) if args.signing_key else None
+    if args.params:
+        store = ParamStore(args.params, registry)
     ap = Autopilot(tree, home=home, sysid=sysid, seed=args.seed, make_vehicle=vehicle_factory(),
-                   persist=persist)
+                   persist=None if store is None else store.save)
     ap.signing.set_key(key)
     ap.signing.unsigned_read_only = not args.signing_strict
     tlog = None
@@ -177,20 +187,30 @@ def build(args: argparse.Namespace) -> tuple[Autopilot, list[UdpLink], float, Tl
             tlog = TlogWriter(args.log)
         except OSError as exc:
             raise ConfigError(f"--log {args.log}: {exc.strerror}") from None
-    return ap, [UdpLink(u) for u in urls], speedup, tlog
+    return Built(ap, [UdpLink(u) for u in urls], speedup, tlog, store)
 
 
-async def serve(ap: Autopilot, links: list[UdpLink], speedup: float, tlog: TlogWriter | None,
-                duration_s: float | None = None, ws: tuple[str, int] | None = None,
+async def serve(built: Built, duration_s: float | None = None, ws: tuple[str, int] | None = None,
                 ws_token: str | None = None) -> int:
     """Open the links (and the dashboard) and run until a signal or the duration; the exit status."""
+    ap, links, speedup, tlog = built.ap, built.links, built.speedup, built.tlog
+
+    def close_files() -> None:
+        if tlog is not None:
+            tlog.close()
+            if tlog.fault or tlog.lost_records:
+                print(f"mavhexa: {tlog.fault or 'log'}: {tlog.lost_records} records lost, "
+                      f"{tlog.pending_bytes} bytes not written", file=sys.stderr)
+        if built.store is not None and not built.store.close():
+            print(f"mavhexa: the newest parameters could not be saved: {built.store.fault}",
+                  file=sys.stderr)
+
     def startup_error(what: str, exc: Exception) -> int:
         reason = getattr(exc, "strerror", None) or str(exc)
         print(f"mavhexa: error: {what}: {reason}", file=sys.stderr)
         for link in links:
             link.close()
-        if tlog is not None:
-            tlog.close()
+        close_files()
         return 2
 
     for link in links:
@@ -202,7 +222,7 @@ async def serve(ap: Autopilot, links: list[UdpLink], speedup: float, tlog: TlogW
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    runtime = Runtime(ap, links, ap.tree.config.sim.rate_hz, speedup, tlog)
+    runtime = Runtime(ap, links, ap.tree.config.sim.rate_hz, speedup, tlog, store=built.store)
     dashboard = None
     if ws is not None:
         from mavhexa.web import Dashboard  # only when asked for: it imports websockets
@@ -228,8 +248,7 @@ async def serve(ap: Autopilot, links: list[UdpLink], speedup: float, tlog: TlogW
             await dashboard.stop()
         for link in links:
             link.close()
-        if tlog is not None:
-            tlog.close()
+        close_files()
         print("mavhexa: stopped: " + runtime.stats.summary(runtime.codec_stats(), ap.time_s, links),
               file=sys.stderr, flush=True)
     return 0
@@ -238,12 +257,12 @@ async def serve(ap: Autopilot, links: list[UdpLink], speedup: float, tlog: TlogW
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        ap, links, speedup, tlog = build(args)
         ws = ws_address(args)
+        built = build(args)
     except (UsageError, ConfigError, LinkError, ValueError) as exc:
         print(f"mavhexa: error: {exc}", file=sys.stderr)
         return 2
     try:
-        return asyncio.run(serve(ap, links, speedup, tlog, args.duration, ws, args.ws_token))
+        return asyncio.run(serve(built, args.duration, ws, args.ws_token))
     except KeyboardInterrupt:  # a second Ctrl-C during shutdown
         return 130

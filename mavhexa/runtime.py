@@ -34,6 +34,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.link.codec import CodecStats, PeerCodec
+from mavhexa.link.paramfile import ParamStore
 from mavhexa.link.signing import timestamp_from_unix, unsigned_frame
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import UdpLink
@@ -95,16 +96,18 @@ class Runtime:
     def __init__(self, autopilot: Autopilot, links: list[UdpLink], rate_hz: float,
                  speedup: float = 1.0, tlog: TlogWriter | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 epoch: Callable[[], float] = time.time) -> None:
+                 epoch: Callable[[], float] = time.time, store: ParamStore | None = None) -> None:
         if not rate_hz > 0 or not speedup > 0:
             raise ValueError("rate_hz and speedup must be > 0")
-        self.ap, self.links, self.tlog = autopilot, links, tlog
+        self.ap, self.links, self.tlog, self.store = autopilot, links, tlog, store
         self.dt_s = 1.0 / rate_hz
         self.speedup = speedup
         self._clock, self._epoch = clock, epoch
         self._epoch_us = int(epoch() * 1e6)
         self.codecs: dict[Peer, PeerCodec] = {}
-        self._log_codec = PeerCodec(autopilot.sysid, autopilot.compid)
+        # a sender that is not a peer yet is decoded by its link's stranger codec
+        self._strangers = [self._codec(i, False) for i in range(len(links))]
+        self._log_codec = PeerCodec(autopilot.sysid, autopilot.compid, on_fault=autopilot.fault)
         self.stats = RuntimeStats()
         self._next_link = 0
         self.paused = False
@@ -164,7 +167,7 @@ class Runtime:
                         if err > period + TIMER_RESOLUTION_S:
                             stats.late_ticks += 1
                     self._pump()
-                    self._send(self.ap.tick(self.dt_s))
+                    self._tick()
                     if self.on_tick:
                         self._run_hooks()
                     n += 1
@@ -181,6 +184,16 @@ class Runtime:
             for link in self.links:
                 link.on_datagram = None
 
+    def _tick(self) -> None:
+        """One tick of the autopilot, and what it sends. An exception here (the flight core
+        itself failed) is a fault like any other: counted and reported, the loop goes on."""
+        try:
+            out = self.ap.tick(self.dt_s)
+        except Exception as exc:  # noqa: BLE001 - the loop must not stop
+            self.ap.fault("in the flight core", exc)
+            return
+        self._send(out)
+
     def _wake(self, loop: asyncio.AbstractEventLoop) -> None:
         """A datagram arrived: handle the inbox as soon as the loop is free (once per burst)."""
         if not self._wake_pending:
@@ -195,12 +208,21 @@ class Runtime:
     def _end_batch(self) -> None:
         """After a batch: the tlog reaches the file (so a kill -9 loses at most this batch),
         and datagrams the inboxes shed are told to the autopilot."""
+        ap = self.ap
         if self.tlog is not None:
             self.tlog.flush()
+            ap.storage_fault("log", self.tlog.fault)
+        if self.store is not None:
+            ap.storage_fault("parameters", self.store.fault)
         shed = sum(link.rx_dropped for link in self.links) + sum(self._kernel_drops)
         if shed > self._shed_seen:
-            self.ap.rejected("shed", shed - self._shed_seen)
+            ap.rejected("shed", shed - self._shed_seen)
             self._shed_seen = shed
+        if ap.fault_traces:  # a new kind of fault: its traceback once, for a bug report
+            for trace in ap.fault_traces:
+                print(f"mavhexa: internal error (the vehicle goes on):\n{trace}", file=sys.stderr,
+                      end="", flush=True)
+            ap.fault_traces.clear()
 
     def _read_kernel_drops(self) -> None:
         """What the kernel shed on each link since start (once per RTF window: it reads /proc)."""
@@ -220,9 +242,15 @@ class Runtime:
 
     # ------------------------------------------------------------------ datagrams
 
-    def _add_peer(self, peer: Peer) -> None:
-        self.codecs[peer] = PeerCodec(self.ap.sysid, self.ap.compid, self.ap.signing, link_id=peer[0])
-        self.ap.connect(peer)
+    def _codec(self, link_index: int, trusted: bool) -> PeerCodec:
+        return PeerCodec(self.ap.sysid, self.ap.compid, self.ap.signing, link_id=link_index,
+                         trusted=trusted, on_fault=self.ap.fault)
+
+    def _add_peer(self, peer: Peer) -> PeerCodec:
+        trusted = self.links[peer[0]].trusts(peer[1])
+        codec = self.codecs[peer] = self._codec(peer[0], trusted)
+        self.ap.connect(peer, trusted=trusted)
+        return codec
 
     def _pump(self) -> None:
         """Handle up to INPUT_PER_TICK queued datagrams, taking the links in turn."""
@@ -240,18 +268,38 @@ class Runtime:
             self._datagram(i, link, data, addr)
 
     def _datagram(self, i: int, link: UdpLink, data: bytes, addr: tuple[str, int]) -> None:
+        """Decode one datagram and handle its frames. A sender becomes a peer on its first
+        valid frame (with a signing key: its first signed frame, unless the link is trusted)
+        if the link has room (:meth:`UdpLink.admit`); until then it gets nothing."""
         self.stats.datagrams += 1
         peer = (i, addr)
-        new, evicted = link.heard(addr)
-        if evicted is not None:
-            self.codecs.pop((i, evicted), None)
-            self.ap.disconnect((i, evicted))
-        if new or peer not in self.codecs:
-            self._add_peer(peer)
-        codec = self.codecs[peer]
+        codec = self.codecs.get(peer)
+        stranger = codec is None
+        if stranger:
+            codec = self._strangers[i]
+            codec.trusted = link.trusts(addr)
         msgs = codec.decode(data)
         for reason, count in codec.dropped.items():
             self.ap.rejected(reason, count)
+        if not msgs:
+            return
+        now = self._clock()
+        if not stranger:
+            link.heard(addr, now)
+        else:
+            if self.ap.signing.active and not codec.trusted and not any(m._signed for m in msgs):
+                self.ap.rejected("stranger", len(msgs))
+                return
+            admitted, evicted = link.admit(addr, now)
+            if evicted is not None:
+                self.codecs.pop((i, evicted), None)
+                self.ap.disconnect((i, evicted))
+            if not admitted:
+                self.ap.rejected("peer_limit", len(msgs))
+                return
+            mavlink1 = codec.mavlink1
+            codec = self._add_peer(peer)
+            codec.mavlink1 = mavlink1
         for msg in msgs:
             if self.tlog is not None and msg.get_type() != "SETUP_SIGNING":  # never log a key
                 self.tlog.write(self._stamp_us(), unsigned_frame(msg))
@@ -265,19 +313,21 @@ class Runtime:
             targets = self.codecs if peer is None else (peer,)
             for target in targets:
                 codec = self.codecs.get(target)
-                if codec is None:
-                    continue
-                self.links[target[0]].send(codec.encode(msg), target[1])
+                frame = None if codec is None else codec.encode(msg)
+                if frame is not None:
+                    self.links[target[0]].send(frame, target[1])
             if self.tlog is not None and id(msg) not in logged:
                 logged.add(id(msg))
-                self.tlog.write(self._stamp_us(), self._log_codec.encode(msg))
+                frame = self._log_codec.encode(msg)
+                if frame is not None:
+                    self.tlog.write(self._stamp_us(), frame)
 
     def _stamp_us(self) -> int:
         """tlog time: the wall clock at the start plus simulation time."""
         return self._epoch_us + int(self.ap.time_s * 1e6)
 
     def codec_stats(self) -> list[CodecStats]:
-        return [c.stats for c in self.codecs.values()]
+        return [c.stats for c in (*self.codecs.values(), *self._strangers)]
 
 
 class SimControl:

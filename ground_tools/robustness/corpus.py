@@ -1,13 +1,23 @@
-"""A fuzz corpus: valid frames of every message the vehicle handles, and their mutations.
+"""A fuzz corpus: valid frames of every message the dialect knows, and their mutations.
 
 :func:`sample_messages` gives a valid, harmless instance of each message in the autopilot's
 handler table (hand-made where the content matters, built from the field types otherwise, so
 a new handler is covered at once), with targets set to the vehicle. :func:`corpus` packs them
-as MAVLink 2 and (ids < 256) MAVLink 1 frames. The mutators take a frame and a
-``random.Random`` and return a datagram; those that change a field *patch the payload* of a
-frame packed by pymavlink and recompute the CRC (with the message's CRC_EXTRA), so the frame
+as MAVLink 2 and (ids < 256) MAVLink 1 frames.
+
+:func:`random_frame` builds a frame of *any* message of pymavlink's ardupilotmega dialect
+(``mavlink_map``, a few hundred ids) straight from its wire layout, each field drawn over its
+type: integers over their full range (and their limits), floats including NaN, infinities,
+huge and denormal values and random bit patterns, char arrays of random bytes; targets the
+vehicle, broadcast (0) or another system. :func:`sweep` is one such frame per id, per target
+and per protocol version (MAVLink 1 where the id fits); :func:`setup_signing_specials` is
+SETUP_SIGNING with hostile fields (timestamps 0, 2**48-1, 2**48, 2**64-2, 2**64-1; target 0,
+ours, others; an all-zero or random key), unsigned and as a signed key rotation.
+
+The mutators take a frame and a ``random.Random`` and return a datagram; those that change a
+field *patch the payload* and recompute the CRC (with the message's CRC_EXTRA), so the frame
 passes framing and reaches the handlers: NaN and infinities in float fields, extreme values in
-enum fields, short payloads, unknown ids.
+enum fields, short payloads, unknown ids. :func:`datagrams` mixes it all.
 """
 
 from __future__ import annotations
@@ -133,6 +143,202 @@ def corpus() -> list[bytes]:
     return out
 
 
+# --------------------------------------------------------------------------- every message of the dialect
+
+#: every message id pymavlink's ardupilotmega dialect knows
+DIALECT_IDS: tuple[int, ...] = tuple(sorted(m.mavlink_map))
+V1_IDS: tuple[int, ...] = tuple(i for i in DIALECT_IDS if i <= V1_MAX_ID)
+OTHER_SYSTEMS = (2, 254, 255)  # not the vehicle (255 is also our own GCS id)
+BROADCAST = 0
+TARGET_FIELDS = ("target_system", "target")
+_FLOAT_SPECIAL = {
+    "f": (math.nan, math.inf, -math.inf, -0.0, 3.4028234663852886e38, -3.4028234663852886e38,
+          1.401298464324817e-45, 1.1754942106924411e-38, 1e30, -1e30, 2.0**24 + 1),
+    "d": (math.nan, math.inf, -math.inf, -0.0, 1.7976931348623157e308, -1.7976931348623157e308,
+          5e-324, 2.2250738585072014e-308, 1e300, 2.0**53 + 1),
+}
+_PRINTABLE = bytes(range(0x20, 0x7F))
+
+
+def message_name(msg_id: int) -> str:
+    cls = m.mavlink_map.get(msg_id)
+    return cls.msgname if cls is not None else f"UNKNOWN_{msg_id}"
+
+
+class _Layout:
+    """A message's wire layout, for building payloads fast: (field, struct code, count) in
+    wire order, and where its targets are."""
+
+    __slots__ = ("cls", "items", "unpacker", "target", "component", "has_target", "flat")
+
+    def __init__(self, cls: type) -> None:
+        self.cls, self.unpacker = cls, cls.unpacker
+        slots = field_slots(cls)
+        self.items = [(name, code, n) for name, (_, code, n) in slots.items()]
+        names = [name for name, _, _ in self.items]
+        self.target = next((names.index(f) for f in TARGET_FIELDS if f in names), None)
+        self.component = names.index("target_component") if "target_component" in names else None
+        self.has_target = self.target is not None
+        self.flat, i = [], 0  # each wire item's first index among the packed values
+        for _name, code, n in self.items:
+            self.flat.append(i)
+            i += 1 if code == "s" else n
+
+
+_LAYOUTS: dict[int, _Layout] = {}
+
+
+def _layout_of(msg_id: int) -> _Layout:
+    lay = _LAYOUTS.get(msg_id)
+    if lay is None:
+        lay = _LAYOUTS[msg_id] = _Layout(m.mavlink_map[msg_id])
+    return lay
+
+
+def random_int(code: str, rng: random.Random) -> int:
+    """An integer of struct type ``code``: a limit, 0, ±1 or anything in range."""
+    lo, hi = _INT_LIMITS[code]
+    r = rng.random()
+    if r < 0.3:
+        return rng.choice((lo, hi, 0, 1, hi - 1, lo + 1 if lo else 2, -1 if lo else hi))
+    if r < 0.5:
+        return rng.randint(max(lo, -300), min(hi, 300))  # small: enum values, indices, counts
+    return rng.randint(lo, hi)
+
+
+def random_float(code: str, rng: random.Random) -> float:
+    """A float of struct type ``code`` ('f' or 'd'): NaN, ±inf, ±huge, denormal, -0, a random
+    bit pattern, or an ordinary value."""
+    r = rng.random()
+    if r < 0.35:
+        return rng.choice(_FLOAT_SPECIAL[code])
+    if r < 0.6:
+        size = 4 if code == "f" else 8
+        return struct.unpack(f"<{code}", rng.randbytes(size))[0]
+    return rng.uniform(-1e4, 1e4) if r < 0.9 else rng.uniform(-1.0, 1.0)
+
+
+def random_chars(n: int, rng: random.Random) -> bytes:
+    """``n`` bytes for a char array: random bytes, printable text, or shorter (NUL-padded)."""
+    r = rng.random()
+    if r < 0.4:
+        return rng.randbytes(n)
+    if r < 0.7:
+        return bytes(rng.choice(_PRINTABLE) for _ in range(rng.randrange(n + 1)))
+    return rng.randbytes(rng.randrange(n + 1))
+
+
+def random_payload(msg_id: int, rng: random.Random, target: int = TARGET) -> bytes:
+    """A whole payload of message ``msg_id``, every field random over its type, the target
+    system ``target`` (and the target component 1 or 0, broadcast)."""
+    lay = _layout_of(msg_id)
+    values: list[Any] = []
+    for _name, code, n in lay.items:
+        if code == "s":
+            values.append(random_chars(n, rng))
+        elif code in ("f", "d"):
+            values.extend(random_float(code, rng) for _ in range(n))
+        else:
+            values.extend(random_int(code, rng) for _ in range(n))
+    if lay.target is not None or lay.component is not None:
+        flat = lay.flat
+        if lay.target is not None:
+            values[flat[lay.target]] = target
+        if lay.component is not None:
+            values[flat[lay.component]] = 0 if target == BROADCAST else rng.choice((1, 1, 1, 0))
+    return lay.unpacker.pack(*values)
+
+
+def frame(msg_id: int, payload: bytes, mavlink1: bool = False, seq: int = 0, sysid: int = SYSID,
+          compid: int = COMPID) -> bytes:
+    """An unsigned frame of ``payload`` as message ``msg_id``, from us, with a valid CRC (the
+    dialect's CRC_EXTRA; 0 for an unknown id). MAVLink 2 trims trailing zeros, as pymavlink does."""
+    if mavlink1:
+        head = bytes((m.PROTOCOL_MARKER_V1, len(payload), seq, sysid, compid, msg_id & 0xFF))
+    else:
+        plen = len(payload)
+        while plen > 1 and payload[plen - 1] == 0:
+            plen -= 1
+        payload = payload[:plen]
+        head = bytes((m.PROTOCOL_MARKER_V2, plen, 0, 0, seq, sysid, compid)) + msg_id.to_bytes(3, "little")
+    cls = m.mavlink_map.get(msg_id)
+    crc = m.x25crc(head[1:] + payload)
+    crc.accumulate(bytes((cls.crc_extra if cls else 0,)))
+    return head + payload + struct.pack("<H", crc.crc)
+
+
+def random_frame(msg_id: int, rng: random.Random, target: int = TARGET, mavlink1: bool = False,
+                 seq: int | None = None) -> bytes:
+    """A frame of message ``msg_id`` (any id of the dialect) with random field values that
+    passes framing: it reaches the vehicle's handlers (or its "not handled" path)."""
+    seq = rng.randrange(256) if seq is None else seq
+    return frame(msg_id, random_payload(msg_id, rng, target), mavlink1 and msg_id <= V1_MAX_ID, seq)
+
+
+def has_target(msg_id: int) -> bool:
+    return _layout_of(msg_id).has_target
+
+
+def sweep(seed: int = 0) -> list[bytes]:
+    """One random-valued frame of every message of the dialect, addressed to the vehicle and
+    (messages with a target) broadcast, as MAVLink 2 and, where the id fits, MAVLink 1."""
+    rng = random.Random(seed)
+    out = []
+    for msg_id in DIALECT_IDS:
+        targets = (TARGET, BROADCAST) if has_target(msg_id) else (TARGET,)
+        for v1 in (False, True) if msg_id <= V1_MAX_ID else (False,):
+            out.extend(random_frame(msg_id, rng, t, v1) for t in targets)
+    return out
+
+
+# SETUP_SIGNING with hostile fields. initial_timestamp is a uint64: 2**48 and beyond cannot be
+# sent in a 48-bit signature timestamp; 2**64-1 (and -2) leave no room for the "+1 per frame"
+# of the next outgoing signed frames.
+SIGNING_TIMESTAMPS = (0, 2**48 - 1, 2**48, 2**64 - 2, 2**64 - 1)
+SIGNING_TARGETS = (BROADCAST, TARGET, 2, 255)
+
+
+def signing_keys(rng: random.Random) -> dict[str, bytes]:
+    return {"zero": bytes(32), "random": rng.randbytes(32)}
+
+
+def setup_signing(key: bytes, initial_timestamp: int, target: int = TARGET,
+                  signed_with: bytes | None = None, gcs_timestamp: int = 1000, seq: int = 0) -> bytes:
+    """One SETUP_SIGNING frame from us; ``signed_with``: signed with that key (link 0) at
+    ``gcs_timestamp``, as the key owner rotating the key would send it."""
+    mav = m.MAVLink(None, SYSID, COMPID)
+    mav.seq = seq
+    if signed_with is not None:
+        mav.signing.secret_key, mav.signing.sign_outgoing = signed_with, True
+        mav.signing.link_id, mav.signing.timestamp = 0, gcs_timestamp
+    msg = mav.setup_signing_encode(target, 1, list(key), initial_timestamp)
+    return bytes(msg.pack(mav))
+
+
+def setup_signing_specials(seed: int = 0) -> list[tuple[dict, list[bytes]]]:
+    """SETUP_SIGNING with hostile fields, each ``(what, frames)`` to send in order to a fresh
+    vehicle on the ground (disarmed: armed, SETUP_SIGNING is refused anyway):
+
+    - unsigned: every SIGNING_TIMESTAMPS x SIGNING_TARGETS x (all-zero key, random key);
+    - a rotation: a random key set with timestamp 1, then SETUP_SIGNING signed with it
+      carrying each SIGNING_TIMESTAMPS and an all-zero or another random key.
+    """
+    rng = random.Random(seed)
+    out: list[tuple[dict, list[bytes]]] = []
+    for stamp in SIGNING_TIMESTAMPS:
+        for target in SIGNING_TARGETS:
+            for kind, key in signing_keys(rng).items():
+                out.append(({"initial_timestamp": stamp, "target_system": target, "key": kind,
+                             "signed": False}, [setup_signing(key, stamp, target)]))
+    for stamp in SIGNING_TIMESTAMPS:
+        for kind, key in signing_keys(rng).items():
+            first = rng.randbytes(32)
+            out.append(({"initial_timestamp": stamp, "target_system": TARGET, "key": kind,
+                         "signed": True, "first_key": first.hex()},
+                        [setup_signing(first, 1), setup_signing(key, stamp, signed_with=first, seq=1)]))
+    return out
+
+
 # --------------------------------------------------------------------------- frame surgery
 
 
@@ -143,11 +349,11 @@ def layout(frame: bytes) -> tuple[int, int, int]:
     return m.HEADER_LEN_V2, frame[1], frame[7] | frame[8] << 8 | frame[9] << 16
 
 
-def with_payload(frame: bytes, payload: bytes, msg_id: int | None = None) -> bytes:
-    """``frame`` with another payload (and id), its length and CRC recomputed; unsigned."""
-    head_len, _, old_id = layout(frame)
+def with_payload(frame_: bytes, payload: bytes, msg_id: int | None = None) -> bytes:
+    """``frame_`` with another payload (and id), its length and CRC recomputed; unsigned."""
+    head_len, _, old_id = layout(frame_)
     msg_id = old_id if msg_id is None else msg_id
-    head = bytearray(frame[:head_len])
+    head = bytearray(frame_[:head_len])
     head[1] = len(payload)
     if head_len == m.HEADER_LEN_V1:
         head[5] = msg_id & 0xFF
@@ -217,10 +423,13 @@ def bad_length(frame: bytes, rng: random.Random) -> bytes:
     return frame[:1] + bytes(((frame[1] + rng.randint(1, 255)) % 256,)) + frame[2:]
 
 
+_UNKNOWN_V1 = tuple(i for i in range(1, 256) if i not in m.mavlink_map)
+_UNKNOWN_V2 = tuple(i for i in range(1, 65536) if i not in m.mavlink_map)
+
+
 def unknown_id(frame: bytes, rng: random.Random) -> bytes:
     """A valid-looking frame with a message id this dialect does not know."""
-    ids = [i for i in range(1, 256 if frame[0] == m.PROTOCOL_MARKER_V1 else 65536)
-           if i not in m.mavlink_map]
+    ids = _UNKNOWN_V1 if frame[0] == m.PROTOCOL_MARKER_V1 else _UNKNOWN_V2
     head_len, length, _ = layout(frame)
     return with_payload(frame, frame[head_len:head_len + length], rng.choice(ids))
 
@@ -230,9 +439,10 @@ def enum_extreme(frame: bytes, rng: random.Random) -> bytes:
     cls = m.mavlink_map[layout(frame)[2]]
     slots = field_slots(cls)
     fields = [f for f in cls.fieldenums_by_name if f in slots] or \
-             [f for f, (_, code, n) in slots.items() if code in _INT_LIMITS and n == 1]
+             [f for f, (_, code, n) in slots.items() if code in _INT_LIMITS and n == 1] or \
+             [f for f, (_, code, n) in slots.items() if code in _INT_LIMITS]  # an array's first
     if not fields:
-        return not_finite(frame, rng)
+        return not_finite(frame, rng) if float_fields(cls) else short_payload(frame, rng)
     field = rng.choice(fields)
     lo, hi = _INT_LIMITS[slots[field][1]]
     return patched(frame, field, rng.choice((lo, hi, hi - 1, lo + 1 if lo else 1)))
@@ -279,10 +489,22 @@ MUTATORS: tuple[Callable[[bytes, random.Random], bytes], ...] = (
     junk_signature, random_bytes, stacked)
 
 
+def random_datagram(rng: random.Random, frames: list[bytes]) -> bytes:
+    """One hostile datagram: a random-valued frame of any dialect message (to us, broadcast or
+    another system; either version) or one of ``frames``; as it is or mutated."""
+    if rng.random() < 0.25:
+        base = rng.choice(frames)
+    else:
+        r = rng.random()
+        target = TARGET if r < 0.6 else BROADCAST if r < 0.9 else rng.choice(OTHER_SYSTEMS)
+        base = random_frame(rng.choice(DIALECT_IDS), rng, target, rng.random() < 0.3)
+    return base if rng.random() < 0.4 else rng.choice(MUTATORS)(base, rng)
+
+
 def datagrams(count: int, seed: int = 0) -> Iterator[bytes]:
-    """``count`` datagrams: a fifth valid frames, the rest mutated or random."""
+    """``count`` datagrams: random-valued frames of every dialect message and the handled
+    samples (:func:`corpus`), 40% as they are (they pass framing), the rest mutated."""
     rng = random.Random(seed)
     frames = corpus()
     for _ in range(count):
-        frame = rng.choice(frames)
-        yield frame if rng.random() < 0.2 else rng.choice(MUTATORS)(frame, rng)
+        yield random_datagram(rng, frames)

@@ -3,8 +3,8 @@
 - :func:`param_kill`: ``python -m mavhexa --params FILE`` gets a flood of PARAM_SETs (two
   parameters set to the same counter in turn, so every complete save holds a pair (n, n) or
   (n, n-1); the rate is one the vehicle keeps up with, so no PARAM_SET is lost on the way) and
-  is SIGKILLed at a random moment, most likely during a save (the vehicle spends much of its
-  time saving). The file must then parse line by line, hold
+  is SIGKILLed at a random moment, often during a save (its writer thread saves the newest
+  values back to back while the flood lasts). The file must then parse line by line, hold
   every parameter, and its pair must come from one complete save. The next start removes the
   temporary file a killed save may leave.
 - :func:`tlog_kill`: a flying vehicle is SIGKILLed; its tlog must parse with pymavlink to the

@@ -58,10 +58,11 @@ def _signed_command(sim):
     return acked(sim, m.MAV_CMD_COMPONENT_ARM_DISARM) and sim.autopilot.modes.armed
 
 
-def _unsigned(send: Callable, changed: Callable[[LockstepSim], bool]) -> Callable[[LockstepSim], bool]:
-    """A check: an unsigned sender does ``send(mav)``; acted if ``changed(sim)``."""
+def _unsigned(send: Callable, changed: Callable[[LockstepSim], bool],
+              sysid: int = 254) -> Callable[[LockstepSim], bool]:
+    """A check: an unsigned sender (system ``sysid``) does ``send(mav)``; acted if ``changed(sim)``."""
     def run(sim):
-        send(sender(sim, None))
+        send(sender(sim, None, sysid))
         sim.advance(0.1)
         return changed(sim)
     return run
@@ -111,8 +112,10 @@ def _request_message(sim):
 
 
 def _heartbeat(sim):
-    sender(sim, None).heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-    return sim.autopilot.gcs_last_s is not None
+    """It reaches the handler (read-only); only a signed one keeps FS_GCS quiet (tested apart)."""
+    before = sim.autopilot.counters["handled"]
+    sender(sim, None, 255).heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    return sim.autopilot.counters["handled"] > before
 
 
 def _strict_param_read(sim):
@@ -158,8 +161,9 @@ def _armed(sim):
 
 
 def _sticks(send: Callable) -> Callable[[LockstepSim], bool]:
-    """A check: unsigned sticks with the throttle up, on an armed vehicle; acted if it took off."""
-    return lambda sim: _unsigned(send, lambda s: s.autopilot.modes.flying)(_armed(sim))
+    """A check: unsigned sticks from the GCS's system id (SYSID_MYGCS) with the throttle up, on
+    an armed vehicle; acted if it took off."""
+    return lambda sim: _unsigned(send, lambda s: s.autopilot.modes.flying, 255)(_armed(sim))
 
 
 def _guided_airborne(sim):

@@ -11,11 +11,19 @@
 and sends what they return: ``(peer, message)`` pairs, peer None meaning every peer. No
 clock and no socket is touched here; :attr:`time_s` is simulation time, advanced only by
 :meth:`tick`. Tests drive it directly, message by message.
+
+Nothing a peer sends can stop it: an exception in a handler, in a telemetry encoder or in the
+slow loop is caught at one place (:meth:`Autopilot._guarded`), counted by cause
+(:attr:`Autopilot.faults`, SYS_STATUS ``errors_count4``) and reported in a rate-limited
+STATUSTEXT, and the vehicle flies on. Every STATUSTEXT a message triggers passes the
+:class:`~mavhexa.autopilot.ratelimit.TextLimiter`.
 """
 
 from __future__ import annotations
 
 import math
+import traceback
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -30,11 +38,13 @@ from mavhexa.autopilot.failsafe import Failsafe
 from mavhexa.autopilot.missions import Missions
 from mavhexa.autopilot.modes import GuidedRequest, Mode, ModeMachine, prearm_failures
 from mavhexa.autopilot.params import ParamRegistry, ParamService, Tree
+from mavhexa.autopilot.ratelimit import TextLimiter, text_shape
+from mavhexa.autopilot.rc import RcInput
 from mavhexa.autopilot.rejects import RejectLog
 from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, check_distance,
                                          global_request, local_request)
 from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View
-from mavhexa.frames import geodetic_from_ned
+from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.link.signing import Signing, apply_setup_signing
 from mavhexa.model.environment import Environment
 from mavhexa.model.rotors import HEXA_PLUS
@@ -47,8 +57,8 @@ Geo = tuple[float, float, float]
 #: ArduPilot SITL's default home (CMAC, Canberra): lat, lon (deg), alt (m AMSL), heading (deg)
 DEFAULT_HOME = (-35.363261, 149.165230, 584.0, 0.0)
 STATUSTEXT_LEN = 50
-REPEAT_QUIET_S = 2.0  # the same warning is not repeated within this (simulation) time
-QUIET_KEPT = 64       # warnings remembered for that; beyond, the expired ones are forgotten
+FAULT_TRACES_KEPT = 16  # tracebacks of new fault causes kept for the shell to print
+REBOOT_S = 2.0          # simulation seconds of silence while the autopilot reboots
 GUIDANCE_HZ = 100.0   # modes, battery and failsafes run at about this rate; physics every tick
 FTP_NAK, FTP_OPEN_RO = 129, 4
 FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
@@ -60,7 +70,7 @@ class Autopilot:
     def __init__(self, tree: Tree | None = None, *, home: tuple[float, ...] = DEFAULT_HOME,
                  sysid: int = 1, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1, seed: int = 0,
                  make_vehicle: Callable[..., Any] = Vehicle,
-                 persist: Callable[[dict[str, float]], None] | None = None) -> None:
+                 persist: Callable[[Tree], None] | None = None) -> None:
         tree = Tree() if tree is None else tree
         self.tree = tree
         self.sysid, self.compid = sysid, compid
@@ -73,16 +83,25 @@ class Autopilot:
         self._yaw0 = yaw
         self._events: list[tuple[int, str]] = []
         self._pending: list[Out] = []  # messages queued by actions, sent with the next replies
-        self._quiet: dict[str, float] = {}
+        self.limiter = TextLimiter()  # STATUSTEXTs that messages trigger
+        self._cause: tuple[str, Any] | None = None  # the message being handled, for the limiter
+        self.faults: Counter[str] = Counter()  # exceptions caught, by cause
+        self.fault_traces: list[str] = []  # tracebacks of new causes, for the shell to print
+        self.storage_faults: dict[str, str] = {}  # file -> why it cannot be written (from the shell)
+        self._trusted: set[Any] = set()  # peers on a link the operator trusts
         self.param_listeners: list[Callable[[str, float], None]] = []
+        self.stored_tree = tree  # the parameter storage: what a reboot loads
+        self._persist = persist  # the shell's: writes the storage to the --params file
+        self._rebooting_s = 0.0  # > 0 while rebooting: silent, deaf
         self.missions = Missions(self)  # the mission protocol and AUTO's runner; a reset keeps the mission
         self._start()
         self.registry = ParamRegistry()
         self.params = ParamService(self.registry, lambda: self.tree,
-                                   lambda t: self.apply_tree(t, announce=False), self.notify, persist)
+                                   lambda t: self.apply_tree(t, announce=False), self.notify,
+                                   self._store)
         self.telemetry = Telemetry()
-        self.counters = {"wrong_target": 0, "setpoints_refused": 0, "setpoints_ignored": 0,
-                         "nan_setpoints": 0}
+        self.counters = {"handled": 0, "wrong_target": 0, "setpoints_refused": 0,
+                         "setpoints_ignored": 0, "nan_setpoints": 0}
         self.signing = Signing()  # MAVLink 2 signing (off until a key is set); the codecs share it
         self.rejects = RejectLog()  # input the codecs refused (SYS_STATUS errors_*)
         self._statustext_id = 0
@@ -101,6 +120,9 @@ class Autopilot:
         self.modes.auto = self.missions.runner
         self.missions.runner.restart()
         self.gcs_last_s: float | None = None
+        self.rc = RcInput()
+        self._vel_prev: tuple[float, float, float] | None = None  # for the accelerometer
+        self._accel_ned_m_s2 = (0.0, 0.0, 0.0)
         self._sig = self.vehicle.signals()
         self._last_setpoint: Setpoint | None = None
         self._published = (self.modes.mode, self.modes.armed)
@@ -109,36 +131,56 @@ class Autopilot:
 
     # ------------------------------------------------------------------ the runtime's calls
 
-    def connect(self, peer: Any) -> None:
-        """A new peer: it gets the default telemetry from now on."""
+    def connect(self, peer: Any, trusted: bool = False) -> None:
+        """A new peer: it gets the default telemetry from now on. ``trusted``: it is on a link
+        the operator trusts (it may set up signing)."""
         self.telemetry.add_peer(peer, self.time_s)
+        if trusted:
+            self._trusted.add(peer)
 
     def disconnect(self, peer: Any) -> None:
         self.telemetry.remove_peer(peer)
         self.params.forget(peer)
+        self._trusted.discard(peer)
 
     def handle(self, msg: Any, peer: Any) -> list[Out]:
         """React to one decoded message from ``peer``; the replies to send."""
-        if peer not in self.telemetry.peers:
+        if peer not in self.telemetry:
             self.connect(peer)
+        if self._rebooting_s > 0.0:
+            return []
         if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
             return []  # our own frames, looped back
         if not self._for_me(msg):
             self.counters["wrong_target"] += 1
             return []
         handler = _HANDLERS.get(msg.get_type())
-        out = handler(self, msg, peer) if handler is not None else []
-        return out + self._drain()
+        out: list[Out] | None = []
+        if handler is not None:
+            self.counters["handled"] += 1
+            name = msg.get_type()
+            self._cause = (name, getattr(msg, "command", None))
+            try:
+                out = self._guarded(f"handling {name}", handler, self, msg, peer)
+            finally:
+                self._cause = None
+        return (out or []) + self._drain()
 
     def tick(self, dt_s: float) -> list[Out]:
         """Step the vehicle by ``dt_s`` (and, at GUIDANCE_HZ, the modes, battery and failsafes);
         the messages now due."""
+        if self._rebooting_s > 0.0:
+            self._rebooting_s -= dt_s
+            if self._rebooting_s <= 1e-9:
+                self._restart("Rebooted: parameters loaded from storage", self.stored_tree)
+            return []
         self._phase = (self._phase + 1) % self._every
         if self._phase == 0:
-            self._guide(dt_s * self._every)
+            self._guarded("in the slow loop", self._guide, dt_s * self._every)
         self.vehicle.step(dt_s, self._last_setpoint, self.env)
         self.time_s += dt_s
-        out = self.params.drain() + self.missions.poll()
+        out = (self._guarded("sending parameters", self.params.drain) or []) + \
+            (self._guarded("in the mission protocol", self.missions.poll) or [])
         due = self.telemetry.due(self.time_s)
         if due:
             self._sig = self.vehicle.signals()
@@ -148,16 +190,28 @@ class Autopilot:
                 for msg_id in ids:
                     msgs = cache.get(msg_id)
                     if msgs is None:
-                        msgs = cache[msg_id] = self.telemetry.encode(msg_id, view)
+                        msgs = cache[msg_id] = self._guarded(
+                            f"encoding message {msg_id}", self.telemetry.encode, msg_id, view) or []
                     out.extend((peer, m) for m in msgs)
         if self._events or self._pending:
             out.extend(self._drain())
         return out
 
+    def _guarded(self, where: str, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)``, or None if it raised: the one place where a failure is caught."""
+        try:
+            return fn(*args)
+        except Exception as exc:  # noqa: BLE001 - nothing a peer sends may stop the vehicle
+            self.fault(where, exc)
+            return None
+
     def _guide(self, dt_s: float) -> None:
         """The slow loop: modes -> the next set point (NaN-guarded), battery, failsafes."""
         vehicle = self.vehicle  # kin and on_ground: cheaper than a whole signals() record
         kin = vehicle.kin
+        if self._vel_prev is not None:  # the acceleration over the last slow step
+            self._accel_ned_m_s2 = tuple((v - p) / dt_s for v, p in zip(kin.vel_ned_m_s, self._vel_prev))
+        self._vel_prev = kin.vel_ned_m_s
         sp = self.modes.step(dt_s, self.time_s, kin.pos_ned_m, kin.vel_ned_m_s, kin.euler_rad[2],
                              vehicle.on_ground)
         if sp is not None and not _finite_setpoint(sp):  # NaN guard: never hand it on
@@ -199,6 +253,7 @@ class Autopilot:
         r = self.tree.config.rotor
         if r.omega_min_rad_s >= r.omega_max_rad_s:
             extra.append("SIM_MOT_WMIN is not below SIM_MOT_WMAX")
+        extra += [f"{name.capitalize()} not writable" for name in sorted(self.storage_faults)]
         return prearm_failures(self.modes.mode, self.vehicle.on_ground, self.failsafe.healthy(self.time_s),
                                self.tree.config, self.failsafe.battery_level > 0, extra)
 
@@ -224,18 +279,26 @@ class Autopilot:
         else:
             status = mavlink.MAV_STATE_ACTIVE
         a, r = self.tree.config.airframe, self.tree.config.rotor
+        force = (self._accel_ned_m_s2[0], self._accel_ned_m_s2[1], self._accel_ned_m_s2[2] - a.gravity_m_s2)
         return View(self.time_s, self._sig, self.sysid, int(modes.mode), modes.armed,
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
                     enabled, health, r.omega_max_rad_s,
                     len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2,
                     mission=self.missions.runner.status(),
-                    rx_errors=self.rejects.sys_status_errors())
+                    rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
+                    rc_us=self.rc.pulses_us(self.time_s),
+                    accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat), force),
+                    state_healthy=fs.healthy(self.time_s))
 
     # ------------------------------------------------------------------ actions (commands use these)
 
     def notify(self, severity: int, text: str) -> None:
-        """Queue a STATUSTEXT for every peer."""
+        """Queue a STATUSTEXT for every peer; while a message is handled, only if the
+        limiter lets its cause speak."""
+        if self._cause is not None and not self.limiter.allow(
+                (self._cause, severity, text_shape(text)), self.time_s):
+            return
         self._events.append((severity, text))
 
     def rejected(self, reason: str, count: int = 1) -> None:
@@ -244,14 +307,26 @@ class Autopilot:
         if text is not None:
             self.notify(mavlink.MAV_SEVERITY_WARNING, text)
 
-    def warn_once(self, text: str) -> None:
-        """A warning, not repeated within REPEAT_QUIET_S (for streamed bad input)."""
-        last = self._quiet.get(text)
-        if last is None or self.time_s - last >= REPEAT_QUIET_S:
-            if len(self._quiet) >= QUIET_KEPT:  # texts carry values from the input: keep few
-                self._quiet = {t: s for t, s in self._quiet.items() if self.time_s - s < REPEAT_QUIET_S}
-            self._quiet[text] = self.time_s
-            self.notify(mavlink.MAV_SEVERITY_WARNING, text)
+    def fault(self, where: str, exc: BaseException) -> None:
+        """An exception caught ``where`` (here, or in a shell's encoder): counted by cause,
+        reported in a rate-limited STATUSTEXT; the traceback of a new cause is kept for the
+        shell to print."""
+        cause = f"{where}: {type(exc).__name__}"
+        if cause not in self.faults and len(self.fault_traces) < FAULT_TRACES_KEPT:
+            self.fault_traces.append("".join(traceback.format_exception(exc)))
+        self.faults[cause] += 1
+        if self.limiter.allow(("fault", cause), self.time_s):
+            self._events.append((mavlink.MAV_SEVERITY_ERROR, f"Internal error {cause}"))
+
+    def storage_fault(self, name: str, reason: str | None) -> None:
+        """The shell could not write ``name`` (the log, the parameter file): ``reason``, or
+        None when it can again. Arming is refused meanwhile, as ArduPilot does."""
+        if reason is None:
+            if self.storage_faults.pop(name, None) is not None:
+                self.notify(mavlink.MAV_SEVERITY_NOTICE, f"{name.capitalize()} written again")
+        elif name not in self.storage_faults:
+            self.storage_faults[name] = reason
+            self.notify(mavlink.MAV_SEVERITY_CRITICAL, f"{name.capitalize()} write failed: {reason}")
 
     def arm(self, force: bool) -> tuple[int, str]:
         failures = self.prearm() if self.tree.settings.nav.arming_check else []
@@ -278,8 +353,18 @@ class Autopilot:
         except ValueError as exc:
             return mavlink.MAV_RESULT_DENIED, str(exc)
         if persist and self.params.persist is not None:
-            self.params.persist(self.registry.values(self.tree))
+            self.params.persist(self.tree, name)
         return mavlink.MAV_RESULT_ACCEPTED, ""
+
+    def _store(self, tree: Tree, name: str) -> None:
+        """Keep parameter ``name`` of ``tree`` in the storage, as ArduPilot stores each
+        parameter set (other live changes are not stored); and in the shell's file, if any."""
+        try:
+            self.stored_tree = self.registry.set(self.stored_tree, name, self.registry.get(tree, name))
+        except ValueError:  # it fits only with the live tree's other values: store them all
+            self.stored_tree = tree
+        if self._persist is not None:
+            self._persist(self.stored_tree)
 
     def set_home(self, home_ned_m) -> tuple[int, str]:
         """Move home (None: here). The NED origin stays where it is."""
@@ -314,14 +399,25 @@ class Autopilot:
     def reset(self) -> None:
         """Start the flight again: on the ground at the origin, disarmed, time 0, no gusts.
         Parameters and peers stay."""
-        env = self.tree.config.environment
+        self._restart("Simulation reset", self.tree)
+
+    def reboot(self) -> None:
+        """Reboot as ArduPilot SITL does: silent for REBOOT_S, then a fresh start (as
+        :meth:`reset`) with the stored parameters: those set by PARAM_SET (or the dashboard)
+        stay, other changes (DO_CHANGE_SPEED) are gone. The mission and the signing key stay."""
+        self._rebooting_s = REBOOT_S
+        self._last_setpoint = None
+
+    def _restart(self, text: str, tree: Tree) -> None:
+        env = tree.config.environment
         if env.disturbances:
-            self.tree = replace(self.tree, config=replace(self.tree.config,
-                                                          environment=replace(env, disturbances=())))
+            tree = replace(tree, config=replace(tree.config, environment=replace(env, disturbances=())))
+        if tree != self.tree:
+            self.apply_tree(tree, announce=False)
         self._start()
         self._configure(self.tree, None)
         self.telemetry.restart(self.time_s)
-        self.notify(mavlink.MAV_SEVERITY_NOTICE, "Simulation reset")
+        self.notify(mavlink.MAV_SEVERITY_NOTICE, text)
 
     def gust(self, vector_ned_n, duration_s: float) -> None:
         """A 1 - cos force pulse (N, NED) from now (ConfigError if out of range)."""
@@ -391,8 +487,16 @@ class Autopilot:
 
     # ------------------------------------------------------------------ message handlers
 
+    def _from_my_gcs(self, msg: Any, peer: Any) -> bool:
+        """True if ``msg`` comes from the GCS named by SYSID_MYGCS, and, with a signing key set,
+        is signed (or came over a trusted link): only such a GCS keeps the GCS failsafe quiet
+        and may use the sticks, as in ArduPilot."""
+        if msg.get_srcSystem() != self.tree.settings.failsafe.gcs_sysid:
+            return False
+        return not self.signing.active or peer in self._trusted or bool(getattr(msg, "_signed", False))
+
     def _on_heartbeat(self, msg: Any, peer: Any) -> list[Out]:
-        if msg.type == mavlink.MAV_TYPE_GCS:
+        if self._from_my_gcs(msg, peer):  # whatever its type, as ArduPilot
             self.gcs_last_s = self.time_s
         return []
 
@@ -416,7 +520,7 @@ class Autopilot:
     def _on_setpoint(self, msg: Any, peer: Any) -> list[Out]:
         if self.modes.mode != Mode.GUIDED:
             self.counters["setpoints_ignored"] += 1
-            self.warn_once("Set point ignored: not in GUIDED")
+            self.notify(mavlink.MAV_SEVERITY_WARNING, "Set point ignored: not in GUIDED")
             return []
         kin = self.vehicle.kin
         try:
@@ -428,11 +532,11 @@ class Autopilot:
         except MaskUnsupported as exc:
             self.counters["setpoints_refused"] += 1
             self.modes.hold_here()
-            self.warn_once(f"{exc}; holding")
+            self.notify(mavlink.MAV_SEVERITY_WARNING, f"{exc}; holding")
             return []
         except SetpointRefused as exc:
             self.counters["setpoints_refused"] += 1
-            self.warn_once(str(exc))
+            self.notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return []
         self.modes.guided(req)
         return []
@@ -452,17 +556,35 @@ class Autopilot:
         return self.missions.handle(msg, peer)
 
     def _on_manual_control(self, msg: Any, peer: Any) -> list[Out]:
+        if not self._sticks_from_my_gcs(msg, peer):
+            return []
+
         def axis(v: int, centre: float = 0.0, span: float = 1000.0) -> float:
             return 0.0 if v == 32767 else (v - centre) / span
         self.modes.set_sticks(axis(msg.x), axis(msg.y), axis(msg.z, 500.0, 500.0), axis(msg.r))
+        self.rc.manual(msg.x, msg.y, msg.z, msg.r, self.time_s, self.tree.settings.nav.stick_timeout_s)
         return []
 
+    def _sticks_from_my_gcs(self, msg: Any, peer: Any) -> bool:
+        """Sticks are taken only from SYSID_MYGCS, and count as its heartbeat (ArduPilot)."""
+        if not self._from_my_gcs(msg, peer):
+            self.notify(mavlink.MAV_SEVERITY_WARNING,
+                        f"{msg.get_type()} ignored: system {msg.get_srcSystem()} is not SYSID_MYGCS")
+            return False
+        self.gcs_last_s = self.time_s
+        return True
+
     def _on_rc_override(self, msg: Any, peer: Any) -> list[Out]:
+        if not self._sticks_from_my_gcs(msg, peer):
+            return []
+
         def axis(pwm: int) -> float:
             return 0.0 if pwm in (0, 65535, 65534) else (pwm - 1500) / 500.0
         # ArduCopter: 1 roll, 2 pitch (low = forward), 3 throttle, 4 yaw
         self.modes.set_sticks(-axis(msg.chan2_raw), axis(msg.chan1_raw), axis(msg.chan3_raw),
                               axis(msg.chan4_raw))
+        self.rc.override([getattr(msg, f"chan{i}_raw") for i in range(1, 19)], self.time_s,
+                         self.tree.settings.nav.stick_timeout_s)
         return []
 
     def _on_request_data_stream(self, msg: Any, peer: Any) -> list[Out]:
@@ -476,7 +598,8 @@ class Autopilot:
         return [(peer, mavlink.MAVLink_timesync_message(int(self.time_s * 1e9), msg.ts1))]
 
     def _on_setup_signing(self, msg: Any, peer: Any) -> list[Out]:
-        done, text = apply_setup_signing(self.signing, msg, self.sysid, self.modes.armed)
+        done, text = apply_setup_signing(self.signing, msg, self.sysid, self.modes.armed,
+                                         trusted=peer in self._trusted)
         self.notify(mavlink.MAV_SEVERITY_NOTICE if done else mavlink.MAV_SEVERITY_WARNING, text)
         return []
 

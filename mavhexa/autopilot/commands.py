@@ -211,6 +211,52 @@ def do_reposition(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     return Reply(*ap.guided(req))
 
 
+def roi_ned_m(ap: Autopilot, frame: int | None, lat_deg: float, lon_deg: float,
+              alt_m: float) -> tuple[float, float, float] | None:
+    """A region of interest in NED (m), or None for "no ROI" (latitude, longitude and altitude
+    all 0, as ArduPilot reads it). COMMAND_LONG's altitude is above home. SetpointRefused if
+    it cannot be placed."""
+    if lat_deg == 0.0 and lon_deg == 0.0 and alt_m == 0.0:
+        return None
+    if not _finite(lat_deg, lon_deg) or not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+        raise SetpointRefused("location out of range")
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT if frame is None else frame
+    return global_position_ned(frame, lat_deg, lon_deg, alt_m if _finite(alt_m) else 0.0,
+                               ap.origin, ap.home)
+
+
+@handles(mavlink.MAV_CMD_DO_SET_ROI, mavlink.MAV_CMD_DO_SET_ROI_LOCATION)
+def do_set_roi(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    """Point the nose at lat/lon (param5/6; the altitude, param7, changes nothing: no gimbal)
+    in GUIDED and AUTO; all zero clears it. DO_SET_ROI's param1 (the ROI mode) must be 0 or
+    MAV_ROI_LOCATION: the location decides, as DroneKit's ``set_roi`` sends 0."""
+    if cmd.command == mavlink.MAV_CMD_DO_SET_ROI and cmd.p1 not in (0.0, mavlink.MAV_ROI_LOCATION):
+        return Reply(DENIED, f"DO_SET_ROI: ROI mode {cmd.p1:g} is not supported (0 or 3)")
+    try:
+        ap.modes.set_roi(roi_ned_m(ap, cmd.frame, cmd.x, cmd.y, cmd.z))
+    except SetpointRefused as exc:
+        return Reply(DENIED, f"DO_SET_ROI {exc}")
+    return Reply(ACCEPTED)
+
+
+@handles(mavlink.MAV_CMD_DO_SET_ROI_NONE)
+def do_set_roi_none(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    ap.modes.set_roi(None)
+    return Reply(ACCEPTED)
+
+
+@handles(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN)
+def reboot(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    """param1 1: reboot the autopilot (disarmed only), as ArduPilot SITL does: silence for a
+    moment, then a fresh start with the stored parameters. Shutting down is not simulated."""
+    if cmd.p1 != 1.0:
+        return Reply(UNSUPPORTED, "PREFLIGHT_REBOOT_SHUTDOWN: only param1 = 1 (reboot) is supported")
+    if ap.modes.armed:
+        return Reply(FAILED, "Reboot refused: disarm first")
+    ap.reboot()
+    return Reply(ACCEPTED)
+
+
 @handles(mavlink.MAV_CMD_DO_SET_HOME)
 def do_set_home(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     """param1 1: here; else lat/lon/alt (AMSL for COMMAND_LONG, as ArduPilot reads it)."""

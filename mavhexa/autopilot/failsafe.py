@@ -49,6 +49,8 @@ class FailsafeParams(Params):
 
     gcs_enable: int = spec(0, 0, 7, doc="action on GCS heartbeat loss; 0 = off")
     gcs_timeout_s: float = spec(5.0, 2.0, 120.0, unit="s", doc="simulation seconds")
+    gcs_sysid: int = spec(255, 1, 255, doc="system id of the GCS whose heartbeats (and sticks) "
+                                           "keep the link alive; MAVSDK is 245")
     fence_enable: int = spec(0, 0, 1)
     fence_alt_max_m: float = spec(100.0, 10.0, 1000.0, unit="m", doc="ceiling above home")
     fence_action: int = spec(1, 0, 5, doc="action on a fence breach; 0 = report only")

@@ -4,10 +4,14 @@
 ArduPilot: an uploaded item 0 is accepted unchecked and ignored, a downloaded one is the
 current home (MAV_FRAME_GLOBAL, AMSL). The stored items are 1..n.
 
-- Upload: MISSION_COUNT, then the vehicle asks for items 0..count-1 with MISSION_REQUEST_INT
-  (MISSION_REQUEST once the peer has answered with a legacy MISSION_ITEM), then MISSION_ACK.
-  Each item is checked when it arrives (:func:`check_item`); the first bad one ends the upload
-  with its MAV_MISSION_* error. The new mission replaces the stored one only when complete,
+- Upload: MISSION_COUNT, then the vehicle asks for items 0..count-1 with MISSION_REQUEST, as
+  ArduPilot does (``MissionItemProtocol::queued_request_send``), and takes MISSION_ITEM_INT or
+  MISSION_ITEM in reply, then MISSION_ACK: DroneKit answers MISSION_REQUEST only; QGC, MAVSDK
+  (with an ArduPilot vehicle) and MAVProxy answer it with MISSION_ITEM_INT. Each item is
+  checked when it arrives for what can never be flown (:func:`check_item`: the command, the
+  frame, parameters, latitude and longitude); the first bad one ends the upload with its
+  MAV_MISSION_* error. Altitudes and distances are judged when the item is flown
+  (:func:`check_flight`), as ArduPilot stores what it is sent. The new mission replaces the stored one only when complete,
   so a failed upload leaves the old one as it was. An item out of sequence is dropped (after
   a later one the expected item is asked for again at once; an earlier one is a repeat). An
   item not sent within ITEM_TIMEOUT_S is asked for again, RETRIES times; then the upload is
@@ -18,6 +22,10 @@ current home (MAV_FRAME_GLOBAL, AMSL). The stored items are 1..n.
   MISSION_REQUEST -> MISSION_ITEM, for any item at any time (no state: the ground station
   times out and repeats).
 - MISSION_CLEAR_ALL, or an upload of 0 items (or of home alone), leaves only home.
+- A MISSION_ITEM(_INT) with ``current`` 2 is a GUIDED go-to (DroneKit's ``simple_goto``), with
+  ``current`` 3 a GUIDED altitude change, as in ArduPilot: answered with MISSION_ACK
+  (MAV_MISSION_ACCEPTED, or MAV_MISSION_ERROR outside GUIDED or for a target refused), at any
+  time, whether an upload is under way or not; neither touches the stored mission.
 - Fence and rally: a download counts 0, an empty upload and a clear are accepted, anything else
   is MAV_MISSION_UNSUPPORTED.
 
@@ -30,13 +38,13 @@ them). Time is simulation time (the guidance steps' dt).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot import commands
-from mavhexa.autopilot.modes import TAKEOFF_DONE_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, Mode
+from mavhexa.autopilot.modes import TAKEOFF_DONE_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, GuidedRequest, Mode
 from mavhexa.autopilot.setpoints import AMSL_FRAMES, GLOBAL_FRAMES, RELATIVE_FRAMES, global_position_ned
 from mavhexa.autopilot.telemetry import (MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED, UINT16_MAX,
                                          MissionStatus, mission_current_message)
@@ -51,6 +59,7 @@ Out = tuple[Any, Any]  # (peer, message)
 Vec3 = tuple[float, float, float]
 
 ITEM_TIMEOUT_S = 0.25   # an item not sent within this is asked for again (MAVLink: 250 ms)
+GUIDED_GOTO, GUIDED_ALTITUDE = 2, 3  # MISSION_ITEM.current: a GUIDED target, not a mission item
 RETRIES = 5             # asked for again this many times, then the upload is cancelled
 MAX_ITEMS = 1000        # items in a mission, home included
 WP_RADIUS_M = 2.0       # acceptance radius when an item gives 0 (ArduCopter's WPNAV_RADIUS)
@@ -169,6 +178,10 @@ COMMANDS: dict[int, tuple[bool, tuple[Any, Any, Any, Any]]] = {
                                       (_one_of(-1, 0, 1), "direction must be -1, 0 or 1"),
                                       (_one_of(0, 1), "relative must be 0 or 1"))),
     M.MAV_CMD_CONDITION_DELAY: (False, ((_nonneg, "delay must be >= 0 s"), None, None, None)),
+    M.MAV_CMD_DO_SET_ROI: (True, ((_one_of(0, M.MAV_ROI_LOCATION), "ROI mode must be 0 or 3 (location)"),
+                                  None, None, None)),
+    M.MAV_CMD_DO_SET_ROI_LOCATION: (True, (None, None, None, None)),
+    M.MAV_CMD_DO_SET_ROI_NONE: (False, (None, None, None, None)),
 }
 PARAM_ERRORS = (M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARAM2,
                 M.MAV_MISSION_INVALID_PARAM3, M.MAV_MISSION_INVALID_PARAM4)
@@ -179,9 +192,10 @@ def command_name(command: int) -> str:
     return entry.name.removeprefix("MAV_CMD_") if entry is not None else str(command)
 
 
-def check_item(item: MissionItem, host: Autopilot) -> None:
-    """Raise ItemRefused if ``item`` (seq >= 1) cannot be flown, judged against the host's home,
-    GUID_DIST_MAX and parameter ranges."""
+def check_item(item: MissionItem) -> None:
+    """Raise ItemRefused if ``item`` (seq >= 1) can never be flown: an unknown command or frame,
+    a bad parameter, a latitude or longitude out of range, a non-finite altitude. What depends
+    on where home is waits for :func:`check_flight`."""
     spec = COMMANDS.get(item.command)
     if spec is None:
         raise ItemRefused(M.MAV_MISSION_UNSUPPORTED, f"command {command_name(item.command)} is not supported")
@@ -193,22 +207,21 @@ def check_item(item: MissionItem, host: Autopilot) -> None:
     for value, check, error in zip((item.p1, item.p2, item.p3, item.p4), checks, PARAM_ERRORS):
         if check is not None and not check[0](value):
             raise ItemRefused(error, check[1])
-    if item.command == M.MAV_CMD_DO_CHANGE_SPEED and item.p2 > 0.0:
-        try:  # a dry run of the parameter change: its range decides
-            host.registry.set(host.tree, commands.SPEED_PARAMS[int(item.p1)], item.p2)
-        except ValueError as exc:
-            raise ItemRefused(M.MAV_MISSION_INVALID_PARAM2, str(exc)) from None
     if positional:
-        _check_position(item, host)
+        if not abs(item.x) <= LAT_MAX_E7:
+            raise ItemRefused(M.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range")
+        if not abs(item.y) <= LON_MAX_E7:
+            raise ItemRefused(M.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range")
+        if not math.isfinite(item.z):
+            raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude must be finite")
 
 
-def _check_position(item: MissionItem, host: Autopilot) -> None:
-    if not abs(item.x) <= LAT_MAX_E7:
-        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range")
-    if not abs(item.y) <= LON_MAX_E7:
-        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range")
-    if not math.isfinite(item.z):
-        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude must be finite")
+def check_flight(item: MissionItem, host: Autopilot) -> None:
+    """Raise ItemRefused if a positional ``item`` cannot be flown from here: a takeoff altitude
+    outside TAKEOFF_MIN_M..TAKEOFF_MAX_M above home, a target under the ground or beyond
+    GUID_DIST_MAX from home (judged when the item starts: home may move)."""
+    if not COMMANDS[item.command][0]:
+        return
     home_ned = host.home_ned_m
     ned = item_position_ned(item, home_ned, host.origin, host.home)
     if item.command == M.MAV_CMD_NAV_TAKEOFF:
@@ -250,7 +263,6 @@ class _Upload:
     count: int
     requested_s: float
     items: list[MissionItem] = field(default_factory=list)
-    legacy: bool = False     # it answered with MISSION_ITEM: ask with MISSION_REQUEST
     retries: int = 0
 
 
@@ -330,20 +342,21 @@ class Missions:
         src, kind = _source(msg), _mission_type(msg)
         if kind != MISSION:
             return [(peer, _ack(src, M.MAV_MISSION_UNSUPPORTED, kind))]
+        if msg.current in (GUIDED_GOTO, GUIDED_ALTITUDE):
+            return [(peer, _ack(src, self._guided_item(MissionItem.from_message(msg), msg.current)))]
         up = self._upload
         if up is None:  # our ACK was lost and the last item comes again: ACK it again
             repeat = self._done == (peer, src, msg.seq)
             return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED if repeat else M.MAV_MISSION_ERROR))]
         if (up.peer, up.source) != (peer, src):
             return [(peer, _ack(src, M.MAV_MISSION_DENIED))]
-        up.legacy = msg.get_type() == "MISSION_ITEM"
         expected = len(up.items)
         if msg.seq != expected:  # dropped; a later one: ask for the expected one now
             return [self._request(up)] if msg.seq > expected else []
         item = MissionItem.from_message(msg)
         if item.seq > 0:
             try:
-                check_item(item, self.host)
+                check_item(item)
             except ItemRefused as exc:
                 self._upload = None
                 self.counters["refused"] += 1
@@ -404,10 +417,30 @@ class Missions:
             self.host.notify(M.MAV_SEVERITY_WARNING, text)
         return []
 
+    def _guided_item(self, item: MissionItem, current: int) -> int:
+        """A GUIDED target from an item (``current`` 2: go there; 3: only its altitude); the
+        MAV_MISSION result, with a STATUSTEXT when it is refused."""
+        host = self.host
+        try:
+            if item.frame not in POSITION_FRAMES:
+                raise ValueError(f"frame {item.frame} is not a global frame")
+            check_item(replace(item, command=M.MAV_CMD_NAV_WAYPOINT))
+            t = host.modes.target.pos
+            n, e, d = item_position_ned(item, (t[0], t[1], t[2]), host.origin, host.home)
+        except ValueError as exc:
+            host.notify(M.MAV_SEVERITY_WARNING, f"Guided item refused: {exc}")
+            return M.MAV_MISSION_ERROR
+        req = GuidedRequest((None, None, d) if current == GUIDED_ALTITUDE else (n, e, d))
+        result, text = host.guided(req)
+        if result != M.MAV_RESULT_ACCEPTED:
+            host.notify(M.MAV_SEVERITY_WARNING, f"Guided item refused: {text}")
+            return M.MAV_MISSION_ERROR
+        return M.MAV_MISSION_ACCEPTED
+
     def _request(self, up: _Upload) -> Out:
         up.requested_s = self.host.time_s
-        kind = M.MAVLink_mission_request_message if up.legacy else M.MAVLink_mission_request_int_message
-        return up.peer, kind(up.source[0], up.source[1], len(up.items), MISSION)
+        return up.peer, M.MAVLink_mission_request_message(up.source[0], up.source[1], len(up.items),
+                                                          MISSION)
 
 
 # --------------------------------------------------------------------------- the runner
@@ -573,8 +606,9 @@ class MissionRunner:
         item = self.items[self.seq - 1]
         self._run = _Run(item)
         try:
+            check_flight(item, self.host)
             ACTIONS[item.command][0](self, modes, self._run)
-        except (ValueError, ArithmeticError) as exc:  # checked at upload; home may have moved since
+        except (ValueError, ArithmeticError) as exc:  # judged now: home may have moved since upload
             self.host.notify(M.MAV_SEVERITY_WARNING, f"Mission item {item.seq}: {exc}; holding")
             modes.hold_here()
             self._finish()
@@ -691,6 +725,15 @@ def _verify_delay(modes: ModeMachine, run: _Run, dt_s: float) -> bool:
     return run.timer_s >= run.item.p1 - 1e-9
 
 
+def _start_roi(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
+    """Point the nose at the item's location from now on (latitude and longitude 0: no ROI)."""
+    it = run.item
+    if it.command == M.MAV_CMD_DO_SET_ROI_NONE or (it.x == 0 and it.y == 0):
+        modes.set_roi(None)
+    else:
+        modes.set_roi(runner.target_of(modes, it))
+
+
 def _nothing(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
     """Nothing to start: the item only waits."""
 
@@ -714,5 +757,8 @@ ACTIONS = {
     M.MAV_CMD_DO_CHANGE_SPEED: (_start_change_speed, _done),
     M.MAV_CMD_CONDITION_YAW: (_start_condition_yaw, _verify_condition_yaw),
     M.MAV_CMD_CONDITION_DELAY: (_nothing, _verify_delay),
+    M.MAV_CMD_DO_SET_ROI: (_start_roi, _done),
+    M.MAV_CMD_DO_SET_ROI_LOCATION: (_start_roi, _done),
+    M.MAV_CMD_DO_SET_ROI_NONE: (_start_roi, _done),
 }
 assert set(ACTIONS) == set(COMMANDS)

@@ -9,7 +9,7 @@ Every mode steers one :class:`Target` (a position and heading, with per-axis vel
 Modes (ArduCopter numbers):
 
 - GUIDED (4): position, velocity and yaw targets from SET_POSITION_TARGET_*, DO_REPOSITION,
-  CONDITION_YAW; NAV_TAKEOFF.
+  CONDITION_YAW, MISSION_ITEM with ``current`` 2 or 3; NAV_TAKEOFF.
 - LOITER (5) and POSHOLD (16): hold position and heading; sticks move them.
 - ALT_HOLD (2): hold altitude and heading; sticks fly it, and the horizontal position is not
   held (it drifts with the wind).
@@ -20,6 +20,10 @@ Modes (ArduCopter numbers):
   ``missions.py``) decides what each item does with the primitives :meth:`ModeMachine.climb_to`,
   :meth:`~ModeMachine.fly_to`, :meth:`~ModeMachine.face`, :meth:`~ModeMachine.start_landing`
   and :meth:`~ModeMachine.start_rtl`; without a navigator AUTO is refused.
+
+A region of interest (:meth:`ModeMachine.set_roi`, from DO_SET_ROI*) points the nose at a
+place while flying in GUIDED and AUTO, as ArduCopter's auto-yaw does; an explicit heading
+(a yaw target, CONDITION_YAW) or a mode change ends it.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of
 RTL_CLIMB_DONE_M = 0.2   # RTL turns for home within this of its altitude
 STICK_DEADBAND = 0.05
 ALT_HOLD_COAST = 0.9     # ALT_HOLD, sticks centred: the target velocity is this much of the vehicle's
+ROI_NEAR_M = 1.0         # closer than this (horizontally) to the ROI, the heading is kept
 
 
 class Mode(IntEnum):
@@ -77,6 +82,7 @@ USER_TAKEOFF = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD)
 #: modes that allow arming: AUTO too, as ArduCopter with AUTO_OPTIONS bit 0 (MISSION_START flies)
 ARMABLE = USER_TAKEOFF | {Mode.AUTO}
 STICK_MODES = frozenset((Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
+ROI_MODES = frozenset((Mode.GUIDED, Mode.AUTO))  # the modes that point at a region of interest
 #: MAVLink standard modes (MAV_STANDARD_MODE) of our custom modes; others are NON_STANDARD (0)
 STANDARD_MODE = {Mode.LOITER: 1, Mode.ALT_HOLD: 4, Mode.RTL: 5, Mode.AUTO: 6, Mode.LAND: 7}
 
@@ -189,6 +195,7 @@ class ModeMachine:
         self.rtl_stage = ""  # "climb", "return" or "land" while in RTL
         self.rtl_ceiling_m = math.inf
         self.target = Target(home_ned_m, yaw_rad)
+        self.roi_ned_m: Vec3 | None = None  # where the nose points in GUIDED and AUTO
         self.auto: Navigator | None = None  # AUTO's mission runner, set by the autopilot
         self._ground_s = 0.0   # time on the ground with a ground target, while flying
         self._idle_s = 0.0     # time armed and idle on the ground
@@ -306,6 +313,8 @@ class ModeMachine:
             self._vel_until_s = self._now_s + VEL_TIMEOUT_S
         if req.pos_ned_m[2] is not None or req.vel_ned_m_s[2] is not None:
             self.takeoff_active = False  # a new altitude target supersedes the takeoff
+        if req.yaw_rad is not None or req.yaw_rate_rad_s is not None:
+            self.roi_ned_m = None  # an explicit heading ends the ROI
         if req.yaw_rad is not None:
             t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(req.yaw_rad), req.yaw_rate_rad_s or 0.0, False
         elif req.yaw_rate_rad_s is not None:
@@ -332,6 +341,10 @@ class ModeMachine:
     def set_home(self, home_ned_m: Vec3) -> None:
         self.home_ned_m = home_ned_m
 
+    def set_roi(self, roi_ned_m: Vec3 | None) -> None:
+        """Point the nose at ``roi_ned_m`` (NED, m) in GUIDED and AUTO; None ends it."""
+        self.roi_ned_m = roi_ned_m
+
     # ------------------------------------------------------------------ AUTO's primitives
 
     def climb_to(self, z_ned_m: float) -> None:
@@ -349,7 +362,8 @@ class ModeMachine:
         self.target.hold(pos_ned_m, wrap_pi(yaw_rad))
 
     def face(self, yaw_rad: float) -> None:
-        """Turn to a heading (rad) where the vehicle is held."""
+        """Turn to a heading (rad) where the vehicle is held (it ends an ROI)."""
+        self.roi_ned_m = None
         t = self.target
         t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(yaw_rad), 0.0, False
 
@@ -389,11 +403,19 @@ class ModeMachine:
             return None
         self._idle_s = 0.0
         t = self.target
+        if self.roi_ned_m is not None and self.mode in ROI_MODES:
+            self._face_roi(pos_ned_m)
         t.advance(dt_s, pos_ned_m, yaw_rad)
         if self.takeoff_active and abs(pos_ned_m[2] - t.pos[2]) < TAKEOFF_DONE_M:
             self.takeoff_active = False
             self.notify(mavlink.MAV_SEVERITY_INFO, "Takeoff complete")
         return t.setpoint()
+
+    def _face_roi(self, pos_ned_m: Vec3) -> None:
+        dn, de = self.roi_ned_m[0] - pos_ned_m[0], self.roi_ned_m[1] - pos_ned_m[1]
+        if math.hypot(dn, de) > ROI_NEAR_M:
+            t = self.target
+            t.yaw, t.yaw_rate, t.yaw_carrot = math.atan2(de, dn), 0.0, False
 
     def _detect_landing(self, dt_s: float) -> None:
         if self._on_ground and not self.takeoff_active and self.target.pos[2] > -NEAR_GROUND_M:
@@ -415,6 +437,7 @@ class ModeMachine:
         g = self.config.guidance
         leaving_auto = self.mode == Mode.AUTO
         self.mode, self.rtl_stage, self.takeoff_active = mode, "", False
+        self.roi_ned_m = None  # as ArduCopter: a new mode starts with its default heading
         if leaving_auto and self.auto is not None:
             self.auto.exit(self)
         pos, yaw = self._pos, self._yaw

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot.battery import BatteryParams
@@ -207,6 +208,7 @@ def _definitions() -> tuple[ParamDef, ...]:
           define("RC_OVERRIDE_TIME", s + "nav.stick_timeout_s"),
           define("FS_GCS_ENABLE", s + "failsafe.gcs_enable"),
           define("FS_GCS_TIMEOUT", s + "failsafe.gcs_timeout_s"),
+          define("SYSID_MYGCS", s + "failsafe.gcs_sysid"),
           define("FENCE_ENABLE", s + "failsafe.fence_enable"),
           define("FENCE_ALT_MAX", s + "failsafe.fence_alt_max_m"),
           define("FENCE_ACTION", s + "failsafe.fence_action")]
@@ -250,20 +252,23 @@ class ParamRegistry:
         return {p.name: self.get(tree, p.name) for p in self.defs}
 
     def set(self, tree: Tree, name: str, value: float) -> Tree:
-        """A new Tree with ``name`` = ``value`` (wire units); ParamError if refused."""
+        """A new Tree with ``name`` = ``value`` (wire units); ParamError if refused.
+
+        A value outside the range by no more than float32 rounding of the limit (what a GCS
+        sends back after reading the limit) is taken as the limit itself.
+        """
         if name not in self.index:
             raise ParamError(f"unknown parameter {name}")
         p = self.defs[self.index[name]]
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
             raise ParamError(f"{name} = {value!r} refused: not a finite number")
-        if (p.lo is not None and value < p.lo) or (p.hi is not None and value > p.hi):
-            raise ParamError(f"{name} = {value:g} refused: allowed {p.allowed()}")
+        value = _within(p, value)
         if p.integer:
             if value != round(value):
                 raise ParamError(f"{name} = {value:g} refused: must be an integer")
             new: Any = p.choices[int(round(value))] if p.choices else int(round(value))
         else:
-            new = float(value) / p.scale
+            new = _field_value(p, value)
         if p.item is not None:
             old = list(_walk(tree, p.path))
             old[p.item] = new
@@ -277,6 +282,36 @@ class ParamRegistry:
         p = self.defs[index]
         return mavlink.MAVLink_param_value_message(p.name.encode(), self.get(tree, p.name),
                                                    p.mav_type, len(self.defs), index)
+
+
+def _float32(value: float) -> float:
+    """``value`` rounded to float32, as MAVLink carries it (inf beyond float32's range)."""
+    with np.errstate(over="ignore"):
+        return float(np.float32(value))
+
+
+def _within(p: ParamDef, value: float) -> float:
+    """``value`` (wire units) if in range; the limit if it is only float32 rounding of it
+    outside; else ParamError."""
+    for limit, outside in ((p.lo, p.lo is not None and value < p.lo),
+                           (p.hi, p.hi is not None and value > p.hi)):
+        if outside:
+            if _float32(value) != _float32(limit):
+                raise ParamError(f"{p.name} = {value:g} refused: allowed {p.allowed()}")
+            return limit
+    return value
+
+
+def _field_value(p: ParamDef, value: float) -> float:
+    """The field value of an in-range wire value: divided by the scale, and kept within the
+    field's own range (where the parameter's range is that range scaled), which the
+    division can miss by an ulp near a limit."""
+    new = float(value) / p.scale
+    for bound, keep in (("lo", max), ("hi", min)):
+        limit = p.field.metadata.get(bound)
+        if limit is not None and limit * p.scale == getattr(p, bound):
+            new = keep(new, limit)
+    return new
 
 
 def _replace(obj: Any, path: tuple[str, ...], value: Any) -> Any:
@@ -296,12 +331,14 @@ class ParamService:
     """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET over a registry.
 
     ``get_tree`` and ``apply`` read and replace the live tree; ``notify(severity, text)``
-    reports refusals; ``persist(values)`` (optional) is called after every accepted change.
+    reports refusals; ``persist(tree, name)`` (optional) is called with the new tree and the
+    parameter's name after every
+    accepted change (it must not block: the shell saves off the loop).
     """
 
     def __init__(self, registry: ParamRegistry, get_tree: Callable[[], Tree],
                  apply: Callable[[Tree], None], notify: Callable[[int, str], None],
-                 persist: Callable[[dict[str, float]], None] | None = None) -> None:
+                 persist: Callable[[Tree, str], None] | None = None) -> None:
         self.registry, self._get, self._apply, self._notify = registry, get_tree, apply, notify
         self.persist = persist
         self._queues: dict[Peer, deque[int]] = {}
@@ -354,7 +391,7 @@ class ParamService:
             self._notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return [(peer, reg.value_message(self._get(), index))]
         if self.persist is not None:
-            self.persist(reg.values(new))
+            self.persist(new, name)
         return [(None, reg.value_message(new, index))]
 
 
@@ -367,10 +404,24 @@ def _name(param_id: Any) -> str:
 # --------------------------------------------------------------------------- persistence
 
 
+EXACT_INT_MAX = 2 ** 53  # whole numbers up to this are written as integers
+
+
+def format_value(value: float) -> str:
+    """Text that reads back (``float(text)``) as exactly ``value``: a whole number as an
+    integer ("2147483647"), anything else as its repr ("401.07045659157626", "-0.0")."""
+    value = float(value)
+    negative_zero = value == 0.0 and math.copysign(1.0, value) < 0.0
+    if value.is_integer() and abs(value) <= EXACT_INT_MAX and not negative_zero:
+        return str(int(value))
+    return repr(value)
+
+
 def save_file(path: str | os.PathLike, values: dict[str, float]) -> None:
-    """Write ``NAME VALUE`` lines atomically: a temporary file, fsync, rename, fsync the folder."""
+    """Write ``NAME VALUE`` lines (values exact: :func:`format_value`) atomically: a temporary
+    file, fsync, rename, fsync the folder."""
     path = Path(path)
-    text = "".join(f"{name} {value:.9g}\n" for name, value in sorted(values.items()))
+    text = "".join(f"{name} {format_value(value)}\n" for name, value in sorted(values.items()))
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent or ".")
     try:
         with os.fdopen(fd, "w") as fh:

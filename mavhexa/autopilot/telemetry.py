@@ -23,7 +23,8 @@ from pymavlink.dialects.v20 import development
 from mavhexa import __version__
 from mavhexa.autopilot.battery import BatteryState
 from mavhexa.autopilot.modes import STANDARD_MODE, SUPPORTED, Mode
-from mavhexa.frames import geodetic_from_ned
+from mavhexa.autopilot.rc import CHANNELS, REST_US
+from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.vehicle import Signals
 
 Msg = Any
@@ -56,6 +57,18 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_
 
 #: MISSION_CURRENT.mission_mode: in AUTO, or not
 MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
+
+G0_M_S2 = 9.80665  # standard gravity: accelerations on the wire are in milli-g
+#: the earth's magnetic field where the vehicle flies (NED, gauss): fixed, about Canberra's
+MAG_FIELD_NED_G = (0.235, 0.050, -0.525)
+ISA_P0_PA, ISA_T0_K, ISA_LAPSE_K_M, ISA_EXPONENT = 101325.0, 288.15, 0.0065, 5.25588
+#: EKF_STATUS_REPORT flags of a healthy estimate with an absolute position (what ArduPilot
+#: reports once its EKF is running with GPS); DroneKit's is_armable reads PRED_POS_HORIZ_ABS
+EKF_HEALTHY = (mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_VELOCITY_VERT
+               | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS | mavlink.EKF_POS_VERT_ABS
+               | mavlink.EKF_POS_VERT_AGL | mavlink.EKF_PRED_POS_HORIZ_REL
+               | mavlink.EKF_PRED_POS_HORIZ_ABS)
+EKF_VARIANCE = 0.01   # the test ratios reported while healthy (ArduPilot: < 0.5 is good)
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +105,9 @@ class View:
     thrust_max_n: float
     mission: MissionStatus = MissionStatus()
     rx_errors: tuple[int, int, int, int, int] = (0, 0, 0, 0, 0)  # SYS_STATUS errors_comm, _count1..4
+    rc_us: tuple[int, ...] = REST_US   # RC channels 1..18 (us)
+    accel_frd_m_s2: tuple[float, float, float] = (0.0, 0.0, -G0_M_S2)  # specific force, body
+    state_healthy: bool = True         # no NaN-guard trip lately
 
 
 def _ms(v: View) -> int:
@@ -176,6 +192,40 @@ def vfr_hud(v: View) -> Msg:
     heading = int(round(math.degrees(k.euler_rad[2]))) % 360
     return mavlink.MAVLink_vfr_hud_message(math.hypot(*air), math.hypot(k.vel_ned_m_s[0], k.vel_ned_m_s[1]),
                                            heading, throttle, alt, -k.vel_ned_m_s[2])
+
+
+def rc_channels(v: View) -> Msg:
+    """The RC input (no radio: ArduPilot SITL's resting pulses, moved by overrides)."""
+    return mavlink.MAVLink_rc_channels_message(_ms(v), CHANNELS, *v.rc_us, 255)
+
+
+def raw_imu(v: View) -> Msg:
+    """The IMU as the vehicle feels it, noise-free: specific force (mg), body rates (mrad/s),
+    the earth's field in the body frame (mgauss)."""
+    k = v.sig.kin
+    acc = (int(round(a / G0_M_S2 * 1000.0)) for a in v.accel_frd_m_s2)
+    gyro = (int(round(w * 1000.0)) for w in k.rate_frd_rad_s)
+    mag = (int(round(b * 1000.0)) for b in mat_t_vec(dcm_from_quat(k.quat), MAG_FIELD_NED_G))
+    return mavlink.MAVLink_raw_imu_message(_us(v), *acc, *gyro, *mag, 0, 0)
+
+
+def scaled_pressure(v: View) -> Msg:
+    """The barometer: the ISA standard atmosphere's pressure (hPa) and temperature at the
+    vehicle's altitude above sea level."""
+    alt_m = v.origin[2] - v.sig.kin.pos_ned_m[2]
+    temp_k = ISA_T0_K - ISA_LAPSE_K_M * alt_m
+    press_pa = ISA_P0_PA * (temp_k / ISA_T0_K) ** ISA_EXPONENT
+    return mavlink.MAVLink_scaled_pressure_message(_ms(v), press_pa / 100.0, 0.0,
+                                                   int(round((temp_k - 273.15) * 100.0)), 0)
+
+
+def ekf_status_report(v: View) -> Msg:
+    """The estimate the vehicle flies on. There is no estimator: it flies on the true state, so
+    the report is healthy (small variances) from the start, except after a NaN-guard trip."""
+    if not v.state_healthy:
+        return mavlink.MAVLink_ekf_status_report_message(0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
+    e = EKF_VARIANCE
+    return mavlink.MAVLink_ekf_status_report_message(EKF_HEALTHY, e, e, e, e, 0.0, 0.0)
 
 
 def extended_sys_state(v: View) -> Msg:
@@ -322,6 +372,10 @@ STREAMS: tuple[Stream, ...] = (
     Stream(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, local_position_ned, 10.0, DS.MAV_DATA_STREAM_POSITION),
     Stream(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, global_position_int, 5.0, DS.MAV_DATA_STREAM_POSITION),
     Stream(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, servo_output_raw, 2.0, DS.MAV_DATA_STREAM_RC_CHANNELS),
+    Stream(mavlink.MAVLINK_MSG_ID_RC_CHANNELS, rc_channels, 2.0, DS.MAV_DATA_STREAM_RC_CHANNELS),
+    Stream(mavlink.MAVLINK_MSG_ID_RAW_IMU, raw_imu, 2.0, DS.MAV_DATA_STREAM_RAW_SENSORS),
+    Stream(mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE, scaled_pressure, 2.0, DS.MAV_DATA_STREAM_RAW_SENSORS),
+    Stream(mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT, ekf_status_report, 1.0, DS.MAV_DATA_STREAM_EXTRA3),
     Stream(mavlink.MAVLINK_MSG_ID_VFR_HUD, vfr_hud, 4.0, DS.MAV_DATA_STREAM_EXTRA2),
     Stream(mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, position_target_local_ned, 4.0,
            DS.MAV_DATA_STREAM_EXTENDED_STATUS),
@@ -354,6 +408,12 @@ class _Entry:
         self.interval_s, self.next_s, self.explicit = interval_s, next_s, False
 
 
+#: the fastest any one message goes to one peer (Hz): SET_MESSAGE_INTERVAL and
+#: REQUEST_DATA_STREAM asking for more get this, so a peer cannot make the vehicle spend its
+#: ticks encoding (at most len(STREAMS) * RATE_MAX_HZ messages/s to a peer)
+RATE_MAX_HZ = 100.0
+
+
 class Telemetry:
     """Per-peer schedules over STREAMS. ``due(now)`` says what to send to whom."""
 
@@ -377,8 +437,12 @@ class Telemetry:
     def peers(self) -> list[Any]:
         return list(self._peers)
 
+    def __contains__(self, peer: Any) -> bool:
+        return peer in self._peers
+
     def set_interval(self, peer: Any, msg_id: int, interval_s: float | None, now_s: float) -> bool:
-        """Rate of ``msg_id`` to ``peer``: seconds, 0 off, None the default. False if unknown."""
+        """Rate of ``msg_id`` to ``peer``: seconds (at least 1/RATE_MAX_HZ), 0 off, None the
+        default. False if unknown."""
         stream = self.streams.get(msg_id)
         entries = self._peers.get(peer)
         if stream is None or entries is None:
@@ -388,7 +452,8 @@ class Telemetry:
             e.interval_s = 1.0 / stream.rate_hz if stream.rate_hz > 0 else 0.0
             e.explicit = False
         else:
-            e.interval_s, e.explicit = interval_s, True
+            e.interval_s, e.explicit = (max(interval_s, 1.0 / RATE_MAX_HZ) if interval_s > 0.0
+                                        else 0.0), True
         e.next_s = now_s
         self._soonest[peer] = min(self._soonest[peer], now_s)
         return True
@@ -419,7 +484,7 @@ class Telemetry:
         entries = self._peers.get(peer)
         if entries is None:
             return
-        interval = 1.0 / rate_hz if start and rate_hz > 0 else 0.0
+        interval = 1.0 / min(rate_hz, RATE_MAX_HZ) if start and rate_hz > 0 else 0.0
         for msg_id, e in entries.items():
             g = self.streams[msg_id].group
             if g is None or e.explicit or (group != mavlink.MAV_DATA_STREAM_ALL and g != group):

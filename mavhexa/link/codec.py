@@ -11,12 +11,18 @@ answered in MAVLink 1 (messages with an id above 255 still go out as MAVLink 2).
 
 Signing (:mod:`mavhexa.link.signing`): every codec of a vehicle shares one
 :class:`~mavhexa.link.signing.Signing`. With a key set, each decoded frame is checked (signature,
-stream timestamp, read-only policy) and a refused one is dropped and counted like a malformed
-one; outgoing MAVLink 2 frames are signed with the codec's ``link_id``.
+stream timestamp, read-only policy; a ``trusted`` codec, on a link the operator trusts, lets
+unsigned frames pass as ArduPilot's USB channel does) and a refused one is dropped and counted
+like a malformed one; outgoing MAVLink 2 frames are signed with the codec's ``link_id``.
+
+Encoding never raises either: a message that cannot be packed (a field out of its type's
+range) is not sent, and ``on_fault(where, exc)`` is told, so no message of ours can stop the
+vehicle.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -38,6 +44,7 @@ class CodecStats:
     bad_signature: int = 0
     replay: int = 0     # refused by signing: an old timestamp (replayed or stale)
     sent: int = 0
+    unsendable: int = 0  # our messages that could not be packed (told to on_fault)
 
     @property
     def rejected(self) -> int:
@@ -54,16 +61,21 @@ class PeerCodec:
     """Frames for one peer: decode its datagrams, encode messages to it with our identity.
 
     ``signing``: the vehicle's shared signing state (default: a private one, off);
-    ``link_id``: the link id our signed frames carry (the runtime's link index).
+    ``link_id``: the link id our signed frames carry (the runtime's link index);
+    ``trusted``: unsigned frames pass even with a key set; ``on_fault(where, exc)``: told of a
+    message that could not be encoded.
     """
 
     def __init__(self, sysid: int, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
-                 signing: Signing | None = None, link_id: int = 0) -> None:
+                 signing: Signing | None = None, link_id: int = 0, trusted: bool = False,
+                 on_fault: Callable[[str, Exception], None] | None = None) -> None:
         self._parser = mavlink.MAVLink(None, sysid, compid)
         self._parser.robust_parsing = True  # no key here: signatures are checked by `signing`
         self._tx = mavlink.MAVLink(None, sysid, compid)
         self.signing = signing if signing is not None else Signing()
         self.link_id = link_id
+        self.trusted = trusted
+        self.on_fault = on_fault
         self.mavlink1 = False  # the peer's latest frame was MAVLink 1
         self.stats = CodecStats()
         self.dropped: dict[str, int] = {}  # reason -> frames dropped from the latest datagram
@@ -92,7 +104,7 @@ class PeerCodec:
                 frame = msg.get_msgbuf()
                 if signing.active:
                     verdict = signing.check(bytes(frame), msg.get_srcSystem(), msg.get_srcComponent(),
-                                            read_only(msg))
+                                            read_only(msg), self.trusted)
                     if not verdict.accepted:
                         self._drop(_REFUSAL[verdict])
                         continue
@@ -108,16 +120,23 @@ class PeerCodec:
         setattr(self.stats, reason, getattr(self.stats, reason) + 1)
         self.dropped[reason] = self.dropped.get(reason, 0) + 1
 
-    def encode(self, msg: mavlink.MAVLink_message) -> bytes:
-        """One frame carrying ``msg`` from us, with this peer's next sequence number."""
+    def encode(self, msg: mavlink.MAVLink_message) -> bytes | None:
+        """One frame carrying ``msg`` from us, with this peer's next sequence number; None
+        (counted, ``on_fault`` told) if it cannot be packed."""
         tx = self._tx
         v1 = self.mavlink1 and msg.get_msgId() < 256
         sign = tx.signing
         sign.sign_outgoing = self.signing.active and not v1  # MAVLink 1 cannot be signed
-        if sign.sign_outgoing:
-            sign.secret_key, sign.link_id = self.signing.key, self.link_id
-            sign.timestamp = self.signing.next_timestamp()
-        buf = msg.pack(tx, force_mavlink1=v1)
+        try:
+            if sign.sign_outgoing:
+                sign.secret_key, sign.link_id = self.signing.key, self.link_id
+                sign.timestamp = self.signing.next_timestamp()
+            buf = msg.pack(tx, force_mavlink1=v1)
+        except Exception as exc:  # noqa: BLE001 - one bad message must not stop the vehicle
+            self.stats.unsendable += 1
+            if self.on_fault is not None:
+                self.on_fault(f"sending {msg.get_type()}", exc)
+            return None
         tx.seq = (tx.seq + 1) % 256
         self.stats.sent += 1
         return bytes(buf)

@@ -38,6 +38,10 @@ MAVLINK_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01 00:00:00 GMT
 TIMESTAMP_PER_S = 100_000             # timestamp units (10 us) per second
 NEW_STREAM_BEHIND_MAX = 60 * TIMESTAMP_PER_S  # a new stream may lag the local timestamp this much
 STREAMS_MAX = 256                     # streams remembered; the least recently heard goes first
+TIMESTAMP_MAX = 2**48 - 1             # the field is 48 bits wide; ours saturates here
+#: the largest initial_timestamp SETUP_SIGNING may set: a year short of the end (the year
+#: 2103), so the vehicle's own timestamps keep rising for a year
+SETUP_TIMESTAMP_MAX = TIMESTAMP_MAX - 365 * 86400 * TIMESTAMP_PER_S
 
 #: messages that change nothing on the vehicle: with a key set they may still come unsigned
 READ_ONLY_MESSAGES = frozenset({
@@ -61,6 +65,7 @@ class Verdict(enum.Enum):
     OFF = "off"                      # accepted: no key is set
     SIGNED = "signed"                # accepted: a good signature and a fresh timestamp
     READ_ONLY = "read_only"          # accepted: unsigned, but it changes nothing
+    TRUSTED = "trusted"              # accepted: unsigned, from a trusted link (ArduPilot's USB)
     UNSIGNED = "unsigned"            # refused: unsigned (or MAVLink 1) and it would change state
     BAD_SIGNATURE = "bad_signature"  # refused: the signature does not match the key
     REPLAY = "replay"                # refused: not after its stream's last timestamp
@@ -68,7 +73,7 @@ class Verdict(enum.Enum):
 
     @property
     def accepted(self) -> bool:
-        return self in (Verdict.OFF, Verdict.SIGNED, Verdict.READ_ONLY)
+        return self in (Verdict.OFF, Verdict.SIGNED, Verdict.READ_ONLY, Verdict.TRUSTED)
 
 
 @dataclass
@@ -157,34 +162,42 @@ class Signing:
 
     def set_key(self, key: bytes | None, timestamp: int = 0) -> None:
         """A new key (None: signing off); the stream table starts afresh and the local
-        timestamp becomes at least ``timestamp``."""
+        timestamp becomes at least ``timestamp`` (0..TIMESTAMP_MAX)."""
         if key is not None and len(key) != KEY_LEN:
             raise SigningKeyError(f"a signing key is {KEY_LEN} bytes, not {len(key)}")
+        if not 0 <= timestamp <= TIMESTAMP_MAX:
+            raise SigningKeyError(f"a signing timestamp is 48 bits, not {timestamp}")
         self._key = bytes(key) if key is not None else None
         self.streams.clear()
         self.advance_clock(timestamp)
 
     def advance_clock(self, timestamp: int) -> None:
-        """Move the local timestamp forward to ``timestamp`` (never back)."""
+        """Move the local timestamp forward to ``timestamp`` (never back, never past 48 bits)."""
         if timestamp > self.timestamp:
-            self.timestamp = timestamp
+            self.timestamp = min(timestamp, TIMESTAMP_MAX)
 
     def next_timestamp(self) -> int:
-        """The timestamp for the next frame sent (one more than the last)."""
-        self.timestamp += 1
+        """The timestamp for the next frame sent: one more than the last, saturating at
+        TIMESTAMP_MAX (the year 2104 by the wall clock)."""
+        self.timestamp = min(self.timestamp + 1, TIMESTAMP_MAX)
         return self.timestamp
 
-    def check(self, frame: bytes, src_system: int, src_component: int, read_only: bool) -> Verdict:
-        """Whether one whole, CRC-checked frame may be handled (and count it)."""
-        verdict = self._verdict(frame, src_system, src_component, read_only)
+    def check(self, frame: bytes, src_system: int, src_component: int, read_only: bool,
+              trusted: bool = False) -> Verdict:
+        """Whether one whole, CRC-checked frame may be handled (and count it). ``trusted``: it
+        came over a trusted link, where unsigned frames pass (signed ones are still checked)."""
+        verdict = self._verdict(frame, src_system, src_component, read_only, trusted)
         self.stats.counts[verdict.value] += 1
         return verdict
 
-    def _verdict(self, frame: bytes, src_system: int, src_component: int, read_only: bool) -> Verdict:
+    def _verdict(self, frame: bytes, src_system: int, src_component: int, read_only: bool,
+                 trusted: bool) -> Verdict:
         key = self._key
         if key is None:
             return Verdict.OFF
         if not is_signed(frame) or len(frame) < SIGNATURE_BLOCK_LEN + 12:
+            if trusted:
+                return Verdict.TRUSTED
             return Verdict.READ_ONLY if read_only and self.unsigned_read_only else Verdict.UNSIGNED
         link_id = frame[-SIGNATURE_BLOCK_LEN]
         stamp = _TIMESTAMP.unpack(frame[-12:-6] + b"\0\0")[0]
@@ -204,17 +217,27 @@ class Signing:
         return Verdict.SIGNED
 
 
-def apply_setup_signing(signing: Signing, msg: Any, sysid: int, armed: bool) -> tuple[bool, str]:
+def apply_setup_signing(signing: Signing, msg: Any, sysid: int, armed: bool,
+                        trusted: bool) -> tuple[bool, str]:
     """Carry out a SETUP_SIGNING message: (done, what to tell the GCS).
 
-    It must name this system (never broadcast), and is refused while armed (a key change in
-    flight could lock the GCS out). An all-zero key turns signing off. Once a key is set, the
-    message itself must be signed with it (the codec sees to that: it is not read-only).
+    Who may: a peer on a trusted link (``trusted``: the operator named the link), or, once a
+    key is set, a frame signed with it (the key holder rotates or clears it). So a stranger
+    cannot put a key on a keyless vehicle and lock its owner out. It must name this system
+    (never broadcast), is refused while armed (a key change in flight could lock the GCS out)
+    and its ``initial_timestamp`` must leave a year before the 48-bit field runs out
+    (SETUP_TIMESTAMP_MAX; beyond it our frames would repeat a timestamp and be refused as
+    replays). An all-zero key turns signing off.
     """
     if msg.target_system != sysid:
         return False, "SETUP_SIGNING refused: it must be addressed to this system"
+    if not trusted and not (signing.active and getattr(msg, "_signed", False)):
+        return False, ("SETUP_SIGNING refused: not from a trusted link "
+                       "(start mavhexa with --link URL,trusted)")
     if armed:
         return False, "SETUP_SIGNING refused: armed"
+    if not 0 <= msg.initial_timestamp <= SETUP_TIMESTAMP_MAX:
+        return False, "SETUP_SIGNING refused: initial_timestamp beyond 48 bits, or within a year of it"
     key = bytes(msg.secret_key)
     if key == bytes(KEY_LEN):
         signing.set_key(None)

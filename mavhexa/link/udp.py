@@ -4,17 +4,27 @@
   answers back (a GCS listening on 14550, a script on ``udpin:``).
 - ``udpin:HOST:PORT`` (or ``udp:HOST:PORT``, pymavlink's spelling) listens on HOST:PORT
   and answers each sender.
+- ``,trusted`` after either marks the link as the operator's own, like ArduPilot's USB
+  channel: its peers may set up signing and are obeyed unsigned. On ``udpout`` that is the
+  destination only; on ``udpin`` every sender that can reach the socket (bind it to 127.0.0.1).
 
 ``udpin://`` and ``udpout://`` (MAVSDK's spelling) are accepted too. The protocol only
 queues datagrams; the runtime drains the queue a bounded amount per tick. ICMP errors
 (ConnectionRefused when nobody listens yet) are counted and ignored: clients often start
 after the vehicle.
+
+Peers: a sender becomes a peer (it gets telemetry) only once it has sent a valid frame (the
+runtime decides, :meth:`UdpLink.admit`). A link keeps at most :data:`PEERS_MAX`; at the
+limit, a new sender takes the place of the least recently heard peer only if that one has
+been quiet for :data:`PEER_QUIET_S`, and is refused otherwise, so nobody can push a live GCS
+out. The udpout destination is never forgotten.
 """
 
 from __future__ import annotations
 
 import asyncio
 import ipaddress
+import math
 import os
 import socket
 from collections import deque
@@ -25,7 +35,9 @@ Addr = tuple[str, int]
 
 INBOX_MAX = 4096   # queued datagrams per endpoint; beyond this the oldest are dropped
 PROC_NET_UDP = "/proc/net/udp"  # Linux: per-socket counts of datagrams the kernel dropped
-PEERS_MAX = 16     # udpin peers remembered per endpoint; the least recently heard goes first
+PEERS_MAX = 16     # peers per endpoint
+PEER_QUIET_S = 10.0  # wall seconds without a valid frame before a peer may lose its place
+OPTIONS = ("trusted",)
 
 
 class LinkError(ValueError):
@@ -34,18 +46,27 @@ class LinkError(ValueError):
 
 @dataclass(frozen=True)
 class LinkUrl:
-    """A parsed connection string: ``kind`` is 'udpin' or 'udpout'."""
+    """A parsed connection string: ``kind`` is 'udpin' or 'udpout'; ``trusted``: the
+    operator's own link."""
 
     kind: str
     host: str
     port: int
+    trusted: bool = False
 
     def __str__(self) -> str:
-        return f"{self.kind}:{self.host}:{self.port}"
+        return f"{self.kind}:{self.host}:{self.port}" + (",trusted" if self.trusted else "")
 
 
 def parse_url(text: str) -> LinkUrl:
-    """Parse ``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` (also ``udp:`` and ``scheme://``)."""
+    """Parse ``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` (also ``udp:`` and ``scheme://``),
+    optionally followed by ``,trusted``."""
+    full = text
+    text, _, opts = text.partition(",")
+    options = [o.strip().lower() for o in opts.split(",")] if opts else []
+    for option in options:
+        if option not in OPTIONS:
+            raise LinkError(f"link {full!r}: unknown option {option!r}; allowed: {', '.join(OPTIONS)}")
     scheme, sep, rest = text.partition(":")
     if not sep:
         raise LinkError(f"link {text!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
@@ -61,7 +82,7 @@ def parse_url(text: str) -> LinkUrl:
         host = "0.0.0.0" if kind == "udpin" else ""
     if not host:
         raise LinkError(f"link {text!r}: udpout needs a host to send to")
-    return LinkUrl(kind, host, int(port_text))
+    return LinkUrl(kind, host, int(port_text), trusted="trusted" in options)
 
 
 def resolve(host: str, port: int) -> Addr:
@@ -79,7 +100,7 @@ class UdpLink(asyncio.DatagramProtocol):
     def __init__(self, url: LinkUrl) -> None:
         self.url = url
         self.inbox: deque[tuple[bytes, Addr]] = deque()
-        self.peers: dict[Addr, None] = {}  # insertion order = least recently heard first
+        self.peers: dict[Addr, float] = {}  # -> when last heard (wall s); least recent first
         self.fixed: Addr | None = None     # the udpout destination, never forgotten
         self.transport: asyncio.DatagramTransport | None = None
         self.rx_dropped = 0
@@ -96,7 +117,7 @@ class UdpLink(asyncio.DatagramProtocol):
         else:
             loopback = ipaddress.ip_address(addr[0]).is_loopback
             local = ("127.0.0.1" if loopback else "0.0.0.0", 0)
-            self.peers[addr] = None
+            self.peers[addr] = math.inf
             self.fixed = addr
         self.transport, _ = await loop.create_datagram_endpoint(lambda: self, local_addr=local)
         sock = self.transport.get_extra_info("socket")
@@ -140,17 +161,28 @@ class UdpLink(asyncio.DatagramProtocol):
 
     # ------------------------------------------------------------------ peers and sending
 
-    def heard(self, addr: Addr) -> tuple[bool, Addr | None]:
-        """Note that ``addr`` sent to us: (is it a new peer, the peer forgotten to make room)."""
+    def trusts(self, addr: Addr) -> bool:
+        """Whether ``addr`` speaks over the operator's own link (see the module docstring)."""
+        return self.url.trusted and (self.url.kind == "udpin" or addr == self.fixed)
+
+    def heard(self, addr: Addr, now_s: float) -> None:
+        """A peer sent a valid frame at wall time ``now_s``."""
         if addr in self.peers:
             del self.peers[addr]
-            self.peers[addr] = None
-            return False, None
+            self.peers[addr] = math.inf if addr == self.fixed else now_s
+
+    def admit(self, addr: Addr, now_s: float) -> tuple[bool, Addr | None]:
+        """A new sender's first valid frame: (admitted, the quiet peer forgotten to make room)."""
+        if addr in self.peers:
+            self.heard(addr, now_s)
+            return True, None
         evicted = None
         if len(self.peers) >= PEERS_MAX:
-            evicted = next(a for a in self.peers if a != self.fixed)
+            evicted = next((a for a, t in self.peers.items() if now_s - t >= PEER_QUIET_S), None)
+            if evicted is None:
+                return False, None
             del self.peers[evicted]
-        self.peers[addr] = None
+        self.peers[addr] = now_s
         return True, evicted
 
     def send(self, data: bytes, addr: Addr) -> None:

@@ -47,12 +47,15 @@ class LockstepSim:
 
     ``config``: Config tables as in a TOML file (dict); ``params``: MAVLink parameter values
     by name, applied before the first tick; ``seed``: the environment's random seed; ``tlog``:
-    a file to log what the vehicle sends, in the tlog format, stamped in simulation time.
+    a file to log what the vehicle sends, in the tlog format, stamped in simulation time;
+    ``trusted``: the test's link is a trusted one (``--link URL,trusted``: it may set up
+    signing, and is obeyed unsigned).
     """
 
     def __init__(self, config: dict | None = None, params: dict[str, float] | None = None,
                  seed: int = 0, home: tuple[float, ...] = DEFAULT_HOME, sysid: int = 1,
-                 keep: int = 100_000, tlog: str | os.PathLike | None = None) -> None:
+                 keep: int = 100_000, tlog: str | os.PathLike | None = None,
+                 trusted: bool = False) -> None:
         tree = Tree(Config.from_dict(config or {}))
         registry = ParamRegistry()
         for name, value in (params or {}).items():
@@ -60,14 +63,15 @@ class LockstepSim:
         self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed,
                                    make_vehicle=vehicle_factory())
         self.dt_s = 1.0 / tree.config.sim.rate_hz
-        self._codec = PeerCodec(sysid, signing=self.autopilot.signing)
+        self._codec = PeerCodec(sysid, signing=self.autopilot.signing, trusted=trusted,
+                                on_fault=self.autopilot.fault)
         self._rx = mavlink.MAVLink(None, GCS_SYSID, GCS_COMPID)  # parses what the vehicle sends
         self._rx.robust_parsing = True
         self.mav = mavlink.MAVLink(_ToVehicle(self), GCS_SYSID, GCS_COMPID)
         self.target_system, self.target_component = sysid, 1
         self.inbox: deque[Any] = deque(maxlen=keep)
         self._tlog = open(tlog, "wb") if tlog is not None else None  # stamped in simulation time
-        self.autopilot.connect(PEER)
+        self.autopilot.connect(PEER, trusted=trusted)
 
     @property
     def time_s(self) -> float:
@@ -134,6 +138,8 @@ class LockstepSim:
     def _receive(self, out: list[tuple[Any, Any]]) -> None:
         for _peer, msg in out:
             frame = self._codec.encode(msg)
+            if frame is None:  # could not be packed: a fault, counted by the autopilot
+                continue
             if self._tlog is not None:
                 self._tlog.write(struct.pack(">Q", int(self.time_s * 1e6)) + frame)
             for m in self._rx.parse_buffer(frame) or []:

@@ -7,7 +7,9 @@ sockets and no clock here; docs/dashboard.md lists the messages.
 
 Parameter values are checked for type and finiteness here; each parameter's own range is
 the parameter registry's business (``set_param`` returns its refusal, which becomes an
-error frame), so ranges are defined once.
+error frame), so ranges are defined once. JSON bounds neither digits nor exponents: an
+integer too large for a float and ``1e400`` (which parses as inf) are refused as not
+finite, and integer ids are bounded too.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ GUST_FORCE_MAX_N = 1000.0        # per axis, as a scripted force disturbance all
 GUST_DURATION_S = (0.05, 60.0)
 ROTOR_COUNT = len(HEXA_PLUS)
 ID_MAX_CHARS = 64
+ID_INT_MAX = 2**53 - 1           # |integer id|: the largest the page's JavaScript holds exactly
 
 
 class ControlError(ValueError):
@@ -77,9 +80,15 @@ def _number(lo: float, hi: float) -> Callable[[Any, str], float]:
     def check(value: Any, key: str) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ControlError(f"{key} must be a number in [{lo:g}, {hi:g}]")
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise ControlError(f"{key} = {value!r} is out of range [{lo:g}, {hi:g}]")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer of more than about 308 digits
+            raise ControlError(f"{key} is not a finite number (too large for a float)") from None
+        if not math.isfinite(number):
+            raise ControlError(f"{key} is not a finite number")
+        if not lo <= number <= hi:
+            raise ControlError(f"{key} = {number!r} is out of range [{lo:g}, {hi:g}]")
+        return number
     return check
 
 
@@ -177,7 +186,8 @@ def decode_json(data: str | bytes) -> dict:
 def message_id(msg: dict) -> int | str | None:
     """The optional ``id`` a client tags a request with; replies echo it."""
     mid = msg.get("id")
-    if mid is None or (isinstance(mid, int) and not isinstance(mid, bool)) or (
+    if mid is None or (isinstance(mid, int) and not isinstance(mid, bool)
+                       and -ID_INT_MAX <= mid <= ID_INT_MAX) or (
             isinstance(mid, str) and len(mid) <= ID_MAX_CHARS):
         return mid
     return None
@@ -194,7 +204,8 @@ def parse_request(msg: dict) -> Request:
     if not isinstance(kind, str) or kind not in MESSAGES:
         raise ControlError("type must be one of " + ", ".join(MESSAGES))
     if "id" in msg and message_id(msg) is None:
-        raise ControlError(f"id must be an integer or a string of at most {ID_MAX_CHARS} chars")
+        raise ControlError(f"id must be an integer in [-{ID_INT_MAX}, {ID_INT_MAX}] or a string "
+                           f"of at most {ID_MAX_CHARS} chars")
     if kind == "command":
         action = _action(msg.get("action"), "action")
         args = _fields(msg, ACTIONS[action], {"type", "id", "action"}, action)

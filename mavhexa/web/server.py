@@ -7,16 +7,25 @@ awaits and does nothing until a frame is due in simulation time. Each client has
 sender task and a one-frame slot: a frame not yet sent when the next one is due is
 replaced (counted as dropped), so a slow client costs one frame of memory plus the
 websocket's bounded write buffer, and never slows the loop or the other clients.
+
+Connections are counted from the TCP accept on, before any HTTP is read: beyond
+MAX_CONNECTIONS (HTTP requests, handshakes and websockets together) a new one is closed
+as soon as it is accepted, and one that has not sent its request and had its answer within
+OPEN_TIMEOUT_S is closed, so idle sockets cannot use up the process's file descriptors.
+An unexpected exception is logged once per cause with its traceback, then at most every
+ERROR_LOG_EVERY_S as one line with a count.
 """
 
 from __future__ import annotations
 
 import asyncio
 import email.utils
+import functools
 import logging
 import math
 import mimetypes
 import socket
+import time
 from collections import deque
 from importlib import resources
 
@@ -24,6 +33,7 @@ from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
+from websockets.protocol import State
 
 from mavhexa.web import access, controls, frames
 from mavhexa.web.simcontrol import SimControl
@@ -38,8 +48,13 @@ SEND_BUFFER_BYTES = 32 * 1024  # per-client kernel send buffer (SO_SNDBUF; Linux
                                # without it, autotuning lets megabytes of stale frames queue
 EVENT_QUEUE = 64             # replies and param changes waiting per client (oldest dropped)
 MAX_CLIENTS = 32             # websocket clients at once; more are refused (503, or close 1013)
+MAX_CONNECTIONS = 64         # TCP connections at once (HTTP requests, handshakes, websockets);
+                             # one more is closed as soon as accepted, with no response
+OPEN_TIMEOUT_S = 5.0         # s from accept to a request read and answered (page, file or
+                             # websocket handshake); a connection still at it is closed
 CLOSE_TIMEOUT_S = 1.0        # a client that does not answer the closing handshake is cut off
 STATUS_EVERY_S = 0.5         # wall time without frames after which a status message goes out
+ERROR_LOG_EVERY_S = 60.0     # an internal error's repeats are logged at most this often (s)
 TIME_SLACK = 1e-7            # fraction of a frame period: tick-sum rounding still counts as due
 PAGE_CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
             "connect-src 'self'; frame-ancestors 'none'")
@@ -84,6 +99,52 @@ class _Client:
             if data is not None:
                 await ws.send(data)
                 self.frames_sent += 1
+
+
+class _CountedConnection(ServerConnection):
+    """A connection in ``registry`` from its TCP accept to its close; when the registry
+    already holds MAX_CONNECTIONS, it is aborted at once (its descriptor freed)."""
+
+    def __init__(self, registry: set[ServerConnection], *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.registry = registry
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        super().connection_made(transport)
+        if len(self.registry) >= MAX_CONNECTIONS:
+            transport.abort()
+        else:
+            self.registry.add(self)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.registry.discard(self)
+        super().connection_lost(exc)
+
+
+class _ErrorLog:
+    """Unexpected exceptions, logged without flooding: each cause (exception type and the
+    line that raised it) with its traceback the first time, then at most once every
+    ERROR_LOG_EVERY_S as one line with the number of repeats."""
+
+    def __init__(self) -> None:
+        self._causes: dict[tuple, list] = {}  # cause -> [monotonic s last logged, repeats since]
+
+    def error(self, what: str, exc: BaseException) -> None:
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        cause = (type(exc), None if tb is None else (tb.tb_frame.f_code.co_filename, tb.tb_lineno))
+        now = time.monotonic()
+        seen = self._causes.get(cause)
+        if seen is None:
+            self._causes[cause] = [now, 0]
+            log.error("%s", what, exc_info=exc)
+            return
+        seen[1] += 1
+        if now - seen[0] >= ERROR_LOG_EVERY_S:
+            log.error("%s: %s: %s (%d times since it was last logged)", what,
+                      type(exc).__name__, exc, seen[1])
+            seen[:] = [now, 0]
 
 
 def _load_assets() -> dict[str, tuple[str, bytes]]:
@@ -136,6 +197,8 @@ class Dashboard:
         self._last_frame_s = -math.inf  # simulation time of the last frame (to see resets)
         self.frames_built = 0
         self._clients: list[_Client] = []
+        self._connections: set[ServerConnection] = set()  # TCP connections, websockets or not
+        self._errors = _ErrorLog()
         self._server: Server | None = None
         self._status_task: asyncio.Task | None = None
         self._assets: dict[str, tuple[str, bytes]] = {}
@@ -159,7 +222,10 @@ class Dashboard:
         self._server = await serve(self._handle, self.host, self.port,
                                    process_request=self._process_request, compression=None,
                                    max_size=MAX_WIRE_BYTES, write_limit=WRITE_LIMIT_BYTES,
-                                   close_timeout=CLOSE_TIMEOUT_S, server_header=None)
+                                   open_timeout=OPEN_TIMEOUT_S, close_timeout=CLOSE_TIMEOUT_S,
+                                   server_header=None,
+                                   create_connection=functools.partial(_CountedConnection,
+                                                                       self._connections))
         self.port = self._server.sockets[0].getsockname()[1]
         if not self._listening:
             self.sim.add_param_listener(self._on_param)
@@ -173,16 +239,17 @@ class Dashboard:
             await asyncio.gather(self._status_task, return_exceptions=True)
             self._status_task = None
         if self._server is not None:
-            for client in list(self._clients):  # stalled: it cannot take a closing frame
-                if client.ws.transport.get_write_buffer_size() >= WRITE_LIMIT_BYTES:
-                    client.ws.transport.abort()
+            for conn in list(self._connections):  # no websocket yet, or stalled: no closing
+                if (conn.state is State.CONNECTING  # frame can reach it, so it is cut off
+                        or conn.transport.get_write_buffer_size() >= WRITE_LIMIT_BYTES):
+                    conn.transport.abort()
             self._server.close()
             try:  # one that stops reading during the closing handshake is cut off too
                 await asyncio.wait_for(asyncio.shield(self._server.wait_closed()),
                                        2 * CLOSE_TIMEOUT_S)
             except TimeoutError:
-                for client in list(self._clients):
-                    client.ws.transport.abort()
+                for conn in list(self._connections):
+                    conn.transport.abort()
                 await self._server.wait_closed()
             self._server = None
 
@@ -222,6 +289,11 @@ class Dashboard:
     def rate_hz(self) -> float:
         return 1.0 / self._period_s
 
+    @property
+    def open_connections(self) -> int:
+        """TCP connections open now: handshakes, HTTP requests and websockets."""
+        return len(self._connections)
+
     def client_stats(self) -> list[dict]:
         """Per connected client: frames sent and dropped, events dropped, write buffer bytes."""
         return [{"frames_sent": c.frames_sent, "frames_dropped": c.frames_dropped,
@@ -247,8 +319,8 @@ class Dashboard:
             if self._clients and self.frames_built == self._frames_at_status:
                 try:
                     self._broadcast(frames.status_message(self.sim.status()))
-                except Exception:  # a broken status() must not end the heartbeat
-                    log.exception("dashboard: sim.status() failed")
+                except Exception as exc:  # a broken status() must not end the heartbeat
+                    self._errors.error("dashboard: sim.status() failed", exc)
             self._frames_at_status = self.frames_built
 
     # ------------------------------------------------------------------ connections
@@ -294,7 +366,7 @@ class Dashboard:
         try:
             return controls.handle_text(message, self.sim, self._set_rate_everywhere)
         except Exception as exc:  # a simulator bug must not end the connection
-            log.exception("dashboard: control message failed")
+            self._errors.error("dashboard: control message failed", exc)
             return controls.error_message(f"internal error: {type(exc).__name__}: {exc}")
 
     def _set_rate_everywhere(self, rate_hz: float) -> None:

@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from pymavlink.dialects.v20 import development
+from pymavlink.dialects.v20 import all as every
 
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.autopilot.params import Tree
@@ -32,7 +32,7 @@ class Gcs:
     def __init__(self, ap: Autopilot, peer="gcs", sysid: int = 255, compid: int = 190) -> None:
         self.ap, self.peer = ap, peer
         self.tx = mavlink.MAVLink(None, sysid, compid)
-        self.rx = development.MAVLink(None, sysid, compid)  # it knows the standard-modes messages
+        self.rx = every.MAVLink(None, sysid, compid)  # ArduPilot's and the standard-modes messages
         self.rx.robust_parsing = True
         self.vehicle_side = PeerCodec(ap.sysid, ap.compid)
         self.inbox: list = []

@@ -214,7 +214,7 @@ def test_mission_protocol_minimal(gcs):
     ack = gcs.send(gcs.tx.mission_count_encode(1, 1, 0, 0))
     assert ack[0].get_type() == "MISSION_ACK" and ack[0].type == mavlink.MAV_MISSION_ACCEPTED
     req = gcs.send(gcs.tx.mission_count_encode(1, 1, 3, 0))
-    assert [(m.get_type(), m.seq) for m in req] == [("MISSION_REQUEST_INT", 0)]
+    assert [(m.get_type(), m.seq) for m in req] == [("MISSION_REQUEST", 0)]
 
 
 def test_timesync_and_ftp_nak(gcs):
@@ -265,3 +265,69 @@ def test_the_fast_vehicle_is_a_drop_in():
     assert not ap.modes.armed
     ap.reset()
     assert ap.time_s == 0.0 and ap.position_ned_m() == (0.0, 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- ROI, reboot
+
+
+def bearing(frm, to):
+    return math.atan2(to[1] - frm[1], to[0] - frm[0])
+
+
+def test_do_set_roi_points_the_nose_in_guided_until_a_yaw_command(gcs):
+    ap = gcs.ap
+    gcs.guided_takeoff(5.0)
+    lat, lon, _ = ap.geodetic((-30.0, 30.0, 0.0))
+    # DroneKit's set_roi: DO_SET_ROI with param1 0, the location in param5..7
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, lat, lon, 0).result == A
+    gcs.run(5.0)
+    assert abs(ap.yaw_rad() - bearing(ap.position_ned_m(), (-30.0, 30.0))) < math.radians(2)
+    # flying elsewhere, the nose follows the ROI
+    gcs.send(gcs.tx.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED,
+                                                         0b110111111000, 10, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0))
+    gcs.run(10.0)
+    assert abs(ap.yaw_rad() - bearing(ap.position_ned_m(), (-30.0, 30.0))) < math.radians(2)
+    assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 90, 0, 0, 0).result == A
+    gcs.run(5.0)
+    assert ap.modes.roi_ned_m is None and abs(ap.yaw_rad() - math.pi / 2) < math.radians(2)
+
+
+def test_roi_location_none_and_refusals(gcs):
+    ap = gcs.ap
+    lat, lon, _ = ap.geodetic((0.0, 50.0, 0.0))
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI_LOCATION, 0, 0, 0, 0, lat, lon, 10).result == A
+    assert ap.modes.roi_ned_m is not None and abs(ap.modes.roi_ned_m[1] - 50.0) < 2.0  # float32 degrees
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI_NONE).result == A and ap.modes.roi_ned_m is None
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, lat, lon, 0).result == A
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, 0, 0, 0).result == A  # all zero: none
+    assert ap.modes.roi_ned_m is None
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 2, 0, 0, 0, lat, lon, 0).result == D  # WPINDEX
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, 95.0, lon, 0).result == D
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, math.nan, lon, 0).result == D
+    assert gcs.command(MODE, 1, Mode.GUIDED).result == A
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, lat, lon, 0).result == A
+    assert gcs.command(MODE, 1, Mode.LOITER).result == A and ap.modes.roi_ned_m is None  # a mode change ends it
+
+
+def test_reboot_goes_silent_then_starts_afresh_with_the_stored_parameters(gcs):
+    ap = gcs.ap
+    gcs.set_params(FS_GCS_ENABLE=1)  # as a PARAM_SET would store it? no: set_params does not persist
+    assert gcs.send(gcs.tx.param_set_encode(1, 1, b"RTL_ALT", 2500.0, mavlink.MAV_PARAM_TYPE_INT32))
+    assert gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0, -1).result == A  # not stored
+    gcs.guided_takeoff(3.0)
+    assert gcs.command(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == F  # armed
+    assert any("disarm first" in t for t in gcs.texts())
+    gcs.command(mavlink.MAV_CMD_NAV_LAND)
+    gcs.run(30.0, until=lambda a: not a.modes.armed)
+    assert gcs.command(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0).result == U
+    assert gcs.command(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == A
+    silent = gcs.run(1.9)
+    assert silent == [] and gcs.send(gcs.tx.command_long_encode(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)) == []
+    after = gcs.run(1.0)
+    assert any(m.get_type() == "HEARTBEAT" for m in after)
+    assert "Rebooted: parameters loaded from storage" in gcs.texts()
+    assert ap.time_s < 1.5 and not ap.modes.armed and ap.position_ned_m()[2] == pytest.approx(0.0, abs=0.05)
+    s = ap.tree.settings
+    assert s.nav.rtl_alt_m == 25.0  # a PARAM_SET is stored
+    assert ap.tree.config.guidance.speed_xy_max_m_s != 3.0  # DO_CHANGE_SPEED is not
+    assert s.failsafe.gcs_enable == 0  # a change that was not stored is gone

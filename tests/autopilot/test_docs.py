@@ -3,7 +3,7 @@
 import re
 from pathlib import Path
 
-from pymavlink.dialects.v20 import development
+from pymavlink.dialects.v20 import all as every
 
 from mavhexa.autopilot.autopilot import HANDLED_MESSAGES
 from mavhexa.autopilot.commands import supported_commands
@@ -12,7 +12,7 @@ from mavhexa.autopilot.params import markdown_table
 from mavhexa.autopilot.telemetry import STREAMS
 
 DOC = (Path(__file__).resolve().parents[2] / "docs" / "mavlink.md").read_text()
-MSG_NAMES = {v: k.removeprefix("MAVLINK_MSG_ID_") for k, v in vars(development).items()
+MSG_NAMES = {v: k.removeprefix("MAVLINK_MSG_ID_") for k, v in vars(every).items()
              if k.startswith("MAVLINK_MSG_ID_")}
 
 

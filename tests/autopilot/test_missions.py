@@ -91,7 +91,7 @@ def test_upload_download_round_trip(ap, gcs):
                       frame=M.MAV_FRAME_GLOBAL_INT))
     ack, requests = send_upload(gcs, items)
     assert ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == 0
-    assert requests == [("MISSION_REQUEST_INT", s) for s in range(len(items))]
+    assert requests == [("MISSION_REQUEST", s) for s in range(len(items))]
     assert "Mission received: 6 items" in gcs.texts()
     got = download(gcs)
     assert [fields(m) for m in got[1:]] == [fields(m) for m in items[1:]]
@@ -102,16 +102,15 @@ def test_upload_download_round_trip(ap, gcs):
     assert not any(m.current for m in got)  # not started: no current item
 
 
-def test_legacy_mission_item_gets_mission_request_and_floats_back(ap, gcs):
-    """A peer answering with MISSION_ITEM (degrees as floats) is asked with MISSION_REQUEST."""
+def test_legacy_mission_item_is_taken_and_floats_back(ap, gcs):
+    """A peer answering MISSION_REQUEST with MISSION_ITEM (degrees as floats), as DroneKit does."""
     ints = standard_mission(ap)
     legacy = [M.MAVLink_mission_item_message(1, 1, m.seq, m.frame, m.command, 0, 1, m.param1, m.param2,
                                              m.param3, m.param4, m.x * 1e-7, m.y * 1e-7, m.z)
               for m in ints]
     ack, requests = send_upload(gcs, legacy)
     assert ack.type == M.MAV_MISSION_ACCEPTED
-    assert requests[0] == ("MISSION_REQUEST_INT", 0)
-    assert requests[1:] == [("MISSION_REQUEST", s) for s in range(1, len(ints))]
+    assert requests == [("MISSION_REQUEST", s) for s in range(len(ints))]
     stored = download(gcs)  # as MISSION_ITEM_INT: float32 degrees, so within ~2 m
     for s, i in zip(stored[1:], ints[1:]):
         assert abs(s.x - i.x) < 200 and abs(s.y - i.y) < 200 and s.command == i.command
@@ -132,7 +131,7 @@ def test_a_mavlink1_peer_uploads_and_downloads_in_mavlink1(ap):
         frames = [codec.encode(r) for m in codec.decode(bytes(msg.pack(tx))) for _, r in ap.handle(m, "v1")]
         assert all(f[0] == 0xFE for f in frames)  # MAVLink 1 frames back
         return [x for f in frames for x in rx.parse_buffer(f) or [] if x.get_type().startswith("MISSION")]
-    assert [(m.get_type(), m.seq) for m in send(tx.mission_count_encode(1, 1, 2))] == [("MISSION_REQUEST_INT", 0)]
+    assert [(m.get_type(), m.seq) for m in send(tx.mission_count_encode(1, 1, 2))] == [("MISSION_REQUEST", 0)]
     send(tx.mission_item_int_encode(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0))
     ack = send(tx.mission_item_int_encode(1, 1, 1, REL, 22, 0, 1, 0, 0, 0, 0, 0, 0, 10))
     assert (ack[0].get_type(), ack[0].type) == ("MISSION_ACK", M.MAV_MISSION_ACCEPTED)
@@ -190,14 +189,9 @@ BAD_ITEMS = {
     "latitude 91": (dict(lat=910_000_000), M.MAV_MISSION_INVALID_PARAM5_X),
     "longitude -181": (dict(lon=-1_810_000_000), M.MAV_MISSION_INVALID_PARAM6_Y),
     "altitude NaN": (dict(alt=NAN), M.MAV_MISSION_INVALID_PARAM7),
-    "below the ground": (dict(alt=-5.0), M.MAV_MISSION_INVALID_PARAM7),
-    "50 km away": (dict(north_east=FAR), M.MAV_MISSION_INVALID),
-    "takeoff to 0.2 m": (dict(command=M.MAV_CMD_NAV_TAKEOFF, north_east=None, alt=0.2), M.MAV_MISSION_INVALID_PARAM7),
-    "takeoff to 2 km": (dict(command=M.MAV_CMD_NAV_TAKEOFF, north_east=None, alt=2000.0), M.MAV_MISSION_INVALID_PARAM7),
     "loiter time NaN": (dict(command=M.MAV_CMD_NAV_LOITER_TIME, params=(NAN, 0, 0, 0)), M.MAV_MISSION_INVALID_PARAM1),
     "speed type 7": (dict(command=M.MAV_CMD_DO_CHANGE_SPEED, params=(7, 3, 0, 0)), M.MAV_MISSION_INVALID_PARAM1),
     "speed NaN": (dict(command=M.MAV_CMD_DO_CHANGE_SPEED, params=(1, NAN, 0, 0)), M.MAV_MISSION_INVALID_PARAM2),
-    "speed 500 m/s": (dict(command=M.MAV_CMD_DO_CHANGE_SPEED, params=(1, 500, 0, 0)), M.MAV_MISSION_INVALID_PARAM2),
     "yaw angle 400": (dict(command=M.MAV_CMD_CONDITION_YAW, params=(400, 0, 1, 0)), M.MAV_MISSION_INVALID_PARAM1),
     "yaw direction 2": (dict(command=M.MAV_CMD_CONDITION_YAW, params=(90, 0, 2, 0)), M.MAV_MISSION_INVALID_PARAM3),
     "yaw relative NaN": (dict(command=M.MAV_CMD_CONDITION_YAW, params=(90, 0, 1, NAN)), M.MAV_MISSION_INVALID_PARAM4),
@@ -222,7 +216,7 @@ def test_a_bad_item_gets_its_error_and_the_old_mission_stays(ap, gcs, case):
     ack, requests = send_upload(gcs, [home(ap), item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=5.0), bad,
                                       item(ap, 3, M.MAV_CMD_NAV_LAND)])
     assert ack.type == error, (case, M.enums["MAV_MISSION_RESULT"][ack.type].name)
-    assert requests == [("MISSION_REQUEST_INT", 0), ("MISSION_REQUEST_INT", 1), ("MISSION_REQUEST_INT", 2)]
+    assert requests == [("MISSION_REQUEST", 0), ("MISSION_REQUEST", 1), ("MISSION_REQUEST", 2)]
     assert any(t.startswith("Mission item 2 refused:") for t in gcs.texts()), gcs.texts()
     assert [fields(m) for m in download(gcs)[1:]] == [fields(m) for m in before[1:]]
     assert not ap.missions.uploading
@@ -240,7 +234,7 @@ def test_out_of_sequence_items_are_dropped_and_the_expected_one_asked_for(ap, gc
     items = standard_mission(ap)
     assert [m.seq for m in gcs.send(gcs.tx.mission_count_encode(1, 1, len(items), 0))] == [0]
     ahead = gcs.send(items[2])  # too early: dropped, item 0 asked for again at once
-    assert [(m.get_type(), m.seq) for m in ahead] == [("MISSION_REQUEST_INT", 0)]
+    assert [(m.get_type(), m.seq) for m in ahead] == [("MISSION_REQUEST", 0)]
     assert [m.seq for m in gcs.send(items[0])] == [1]
     assert gcs.send(items[0]) == []  # a repeat (answer to a repeated request): dropped quietly
     for seq in range(1, len(items) - 1):
@@ -261,9 +255,9 @@ def test_re_requests_on_simulation_time_then_cancelled(ap, gcs):
     gcs.send(gcs.tx.mission_count_encode(1, 1, 4, 0))
     gcs.send(home(ap))
     got = gcs.run(3.0, others=[listener])
-    assert [m.seq for m in types(got, "MISSION_REQUEST_INT")] == [1] * RETRIES
+    assert [m.seq for m in types(got, "MISSION_REQUEST")] == [1] * RETRIES
     assert [a.type for a in types(got, "MISSION_ACK")] == [M.MAV_MISSION_OPERATION_CANCELLED]
-    assert not types(listener.inbox, "MISSION_REQUEST_INT") and not types(listener.inbox, "MISSION_ACK")
+    assert not types(listener.inbox, "MISSION_REQUEST") and not types(listener.inbox, "MISSION_ACK")
     assert any("Mission upload cancelled: no item 1" in t for t in gcs.texts())
     assert not ap.missions.uploading and len(download(gcs)) == len(old)
     assert ap.missions.counters == {"uploads": 1, "refused": 0, "cancelled": 1, "re_requests": RETRIES}
@@ -275,9 +269,9 @@ def test_retry_timing_is_simulation_time(ap, gcs):
     stamps = []
     for _ in range(int(3.0 / dt)):
         for m in gcs.deliver(ap.tick(dt)):
-            if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"):
+            if m.get_type() in ("MISSION_REQUEST", "MISSION_ACK"):
                 stamps.append((m.get_type(), round(ap.time_s, 2)))
-    expect = [("MISSION_REQUEST_INT", round(ITEM_TIMEOUT_S * k, 2)) for k in range(1, RETRIES + 1)]
+    expect = [("MISSION_REQUEST", round(ITEM_TIMEOUT_S * k, 2)) for k in range(1, RETRIES + 1)]
     assert stamps == expect + [("MISSION_ACK", round(ITEM_TIMEOUT_S * (RETRIES + 1), 2))]
 
 
@@ -292,7 +286,7 @@ def test_an_upload_in_progress_refuses_other_peers(ap, gcs):
     assert other.send(other.tx.mission_clear_all_encode(1, 1, 0))[0].type == M.MAV_MISSION_DENIED
     assert len(download(other)) == 1  # downloads are served from the stored mission meanwhile
     restart = gcs.send(gcs.tx.mission_count_encode(1, 1, len(items), 0))  # the uploader may restart
-    assert [(m.get_type(), m.seq) for m in restart] == [("MISSION_REQUEST_INT", 0)]
+    assert [(m.get_type(), m.seq) for m in restart] == [("MISSION_REQUEST", 0)]
     assert send_upload(gcs, items)[0].type == M.MAV_MISSION_ACCEPTED
     assert send_upload(other, items)[0].type == M.MAV_MISSION_ACCEPTED  # free again
 
@@ -300,7 +294,7 @@ def test_an_upload_in_progress_refuses_other_peers(ap, gcs):
 def test_the_uploaders_ack_cancels_and_limits(ap, gcs):
     gcs.send(gcs.tx.mission_count_encode(1, 1, 3, 0))
     assert types(gcs.send(gcs.tx.mission_ack_encode(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0)),
-                 "MISSION_REQUEST_INT") == []
+                 "MISSION_REQUEST") == []
     assert not ap.missions.uploading and any("cancelled by the sender" in t for t in gcs.texts())
     assert gcs.send(gcs.tx.mission_count_encode(1, 1, MAX_ITEMS + 1, 0))[0].type == M.MAV_MISSION_NO_SPACE
     bad = gcs.send(gcs.tx.mission_request_int_encode(1, 1, 5, 0))
@@ -568,3 +562,101 @@ def test_pymavlink_code_uploads_and_flies_in_lockstep(capsys):
     pos = sim.vehicle.signals().kin.pos_ned_m
     assert math.dist(pos[:2], (12, -6)) < 0.5 and abs(pos[2]) < 0.1
     assert sim.time_s < 60
+
+
+# --------------------------------------------------------------------------- as ArduPilot stores and flies
+
+
+FLIGHT_TIME = {
+    "below the ground": (dict(alt=-5.0), "altitude below the ground"),
+    "50 km away": (dict(north_east=FAR), "beyond GUID_DIST_MAX"),
+    "takeoff to 0.2 m": (dict(command=M.MAV_CMD_NAV_TAKEOFF, north_east=None, alt=0.2), "takeoff altitude"),
+    "takeoff to 2 km": (dict(command=M.MAV_CMD_NAV_TAKEOFF, north_east=None, alt=2000.0), "takeoff altitude"),
+}
+
+
+@pytest.mark.parametrize("case", list(FLIGHT_TIME))
+def test_what_depends_on_home_is_stored_and_judged_when_flown(ap, gcs, case):
+    change, words = FLIGHT_TIME[case]
+    spec = dict(command=M.MAV_CMD_NAV_WAYPOINT, params=(0, 0, 0, 0), north_east=(10.0, 0.0), alt=10.0)
+    spec.update(change)
+    items = [home(ap), item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=5.0), item(ap, 2, **spec),
+             item(ap, 3, M.MAV_CMD_NAV_LAND)]
+    start_mission(gcs, items)  # accepted, as ArduPilot stores it
+    log, _ = reached_log(gcs, 30.0, until=lambda a: a.missions.runner.state == M.MISSION_STATE_COMPLETE)
+    assert [seq for _, seq, _, _ in log] == [1]
+    text = next(t for t in gcs.texts() if t.startswith("Mission item 2:"))
+    assert words in text and text.endswith("; holding"), text
+    assert ap.modes.flying and abs(-ap.position_ned_m()[2] - 5.0) < 0.5  # held where it was
+
+
+def test_a_global_frame_takeoff_at_100_m_amsl_uploads_as_in_ardupilot(ap, gcs):
+    """DroneKit's mpmission.txt: NAV_TAKEOFF in MAV_FRAME_GLOBAL, 100 m (home is at 584 m AMSL)."""
+    takeoff = item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=100.0, frame=M.MAV_FRAME_GLOBAL_INT)
+    ack, _ = send_upload(gcs, [home(ap), takeoff])
+    assert ack.type == M.MAV_MISSION_ACCEPTED and len(download(gcs)) == 2
+
+
+def guided_item(gcs, current, north_east=None, alt=0.0, frame=REL, legacy=False):
+    ap = gcs.ap
+    it = item(ap, 0, M.MAV_CMD_NAV_WAYPOINT, north_east=north_east, alt=alt, frame=frame)
+    if legacy:  # DroneKit's simple_goto: MISSION_ITEM, float degrees, GLOBAL_RELATIVE_ALT
+        it = M.MAVLink_mission_item_message(ap.sysid, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                            M.MAV_CMD_NAV_WAYPOINT, current, 0, 0, 0, 0, 0,
+                                            it.x * 1e-7, it.y * 1e-7, alt)
+    else:
+        it.current = current
+    return types(gcs.send(it), "MISSION_ACK")
+
+
+def test_mission_item_current_2_is_a_guided_goto_and_3_an_altitude_change(ap, gcs):
+    send_upload(gcs, standard_mission(ap))
+    stored = [fields(m) for m in download(gcs)]
+    gcs.guided_takeoff(5.0)
+    [ack] = guided_item(gcs, 2, (15.0, -10.0), 8.0, legacy=True)
+    assert ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == 0
+    gcs.run(20.0)
+    assert math.dist(ap.position_ned_m(), (15.0, -10.0, -8.0)) < 0.5
+    [ack] = guided_item(gcs, 3, alt=12.0)  # only the altitude
+    assert ack.type == M.MAV_MISSION_ACCEPTED
+    gcs.run(10.0)
+    assert math.dist(ap.position_ned_m(), (15.0, -10.0, -12.0)) < 0.5
+    assert [fields(m) for m in download(gcs)] == stored  # the mission is untouched
+    assert not ap.missions.uploading
+
+
+def test_a_guided_item_outside_guided_or_too_far_is_an_error(ap, gcs):
+    [ack] = guided_item(gcs, 2, (15.0, 0.0), 8.0)  # LOITER, on the ground
+    assert ack.type == M.MAV_MISSION_ERROR and any("needs GUIDED" in t for t in gcs.texts())
+    gcs.guided_takeoff(5.0)
+    [ack] = guided_item(gcs, 2, FAR, 8.0)
+    assert ack.type == M.MAV_MISSION_ERROR
+    [ack] = guided_item(gcs, 2, (15.0, 0.0), 8.0, frame=M.MAV_FRAME_LOCAL_NED)
+    assert ack.type == M.MAV_MISSION_ERROR
+
+
+def test_a_guided_item_during_an_upload_leaves_the_upload_going(ap, gcs):
+    gcs.guided_takeoff(5.0)
+    items = standard_mission(ap)
+    gcs.send(gcs.tx.mission_count_encode(1, 1, len(items), 0))
+    gcs.send(items[0])
+    [ack] = guided_item(gcs, 2, (3.0, 0.0), 5.0)
+    assert ack.type == M.MAV_MISSION_ACCEPTED and ap.missions.uploading
+    for m in items[1:]:
+        got = gcs.send(m)
+    assert types(got, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
+
+
+def test_roi_items_point_the_nose_for_the_rest_of_the_mission(ap, gcs):
+    roi = item(ap, 2, M.MAV_CMD_DO_SET_ROI, north_east=(0.0, 40.0), alt=0.0)
+    items = [home(ap), item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=8.0), roi,
+             item(ap, 3, M.MAV_CMD_NAV_WAYPOINT, (2, 0, 0, 0), (20.0, 0.0), 8.0),
+             item(ap, 4, M.MAV_CMD_DO_SET_ROI_NONE),
+             item(ap, 5, M.MAV_CMD_CONDITION_YAW, (180, 0, 0, 0))]
+    start_mission(gcs, items)
+    log, _ = reached_log(gcs, 60.0, until=lambda a: a.missions.runner.state == M.MISSION_STATE_COMPLETE)
+    at_wp = next(p for _, s, p, y in log if s == 3)
+    yaw_wp = next(y for _, s, p, y in log if s == 3)
+    bearing = math.atan2(40.0 - at_wp[1], 0.0 - at_wp[0])  # from (20, 0) to (0, 40)
+    assert abs(wrap_pi(yaw_wp - bearing)) < math.radians(3)
+    assert ap.modes.roi_ned_m is None and abs(wrap_pi(ap.yaw_rad() - math.pi)) < math.radians(3)

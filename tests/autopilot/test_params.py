@@ -3,10 +3,13 @@
 import math
 import os
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.params import (DEFINITIONS, ParamError, ParamRegistry, Tree, apply_file,
+from mavhexa.autopilot.params import (DEFINITIONS, ParamError, ParamRegistry, Tree, apply_file, define,
                                       load_file, load_tree, save_file)
 from mavhexa.params import ConfigError
 from tests.autopilot.conftest import Gcs
@@ -118,7 +121,7 @@ def test_int_param_accepts_real32_type_like_ardupilot(gcs):
 def test_persistence_atomic_and_reloaded(tmp_path, ap):
     path = tmp_path / "vehicle.parm"
     saved = []
-    ap.params.persist = lambda values: (save_file(path, values), saved.append(1))
+    ap.params.persist = lambda tree, name: (save_file(path, ap.registry.values(tree)), saved.append(1))
     g = Gcs(ap)
     param_set(g, "RTL_ALT", 2500)
     param_set(g, "SIM_MASS", 999.0)  # refused: not saved
@@ -166,3 +169,133 @@ def test_toml_autopilot_table(tmp_path):
     f.write_text("[autopilot.nav]\nrtl_alt = 30.0\n")
     with pytest.raises(ConfigError, match="autopilot.nav.rtl_alt"):
         load_tree(f)
+
+
+# --------------------------------------------------------------------------- limits, exactly
+
+# Limits the tree refuses for a parameter set alone (a constraint between fields, checked by
+# the dataclasses' validation), as {(name, "lo" | "hi"): why}; these are skipped. None today:
+# every field is validated against its own range only (SIM_MOT_WMIN >= SIM_MOT_WMAX is a
+# pre-arm failure, not a refusal). One that appears fails the tests until it is listed here.
+CROSS_FIELD_CONFLICTS: dict[tuple[str, str], str] = {}
+SIDES = ("lo", "hi")
+
+
+def bits(values: dict[str, float]) -> dict[str, str]:
+    """Values compared bit for bit (float.hex tells -0.0 from 0.0)."""
+    return {name: float(v).hex() for name, v in values.items()}
+
+
+def float32(value: float) -> float:
+    return float(np.float32(value))
+
+
+def limits(side: str, skip_conflicts: bool = True):
+    """(ParamDef, its ``side`` limit) of every parameter that has one."""
+    for p in DEFINITIONS:
+        limit = getattr(p, side)
+        if limit is not None and not (skip_conflicts and (p.name, side) in CROSS_FIELD_CONFLICTS):
+            yield p, limit
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_every_parameter_at_its_limit_round_trips(side):
+    reg, refused = ParamRegistry(), set()
+    for p, limit in limits(side, skip_conflicts=False):
+        try:
+            tree = reg.set(Tree(), p.name, limit)
+        except ParamError:
+            refused.add((p.name, side))
+            continue
+        got = reg.get(tree, p.name)
+        assert got.hex() == float(limit).hex(), p.name
+        assert reg.get(reg.set(tree, p.name, got), p.name) == got, p.name  # accepted again
+    assert refused == {k for k in CROSS_FIELD_CONFLICTS if k[1] == side}
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_every_parameter_at_its_limit_saves_and_loads_bit_for_bit(tmp_path, side):
+    reg, tree = ParamRegistry(), Tree()
+    for p, limit in limits(side):  # all in one tree
+        tree = reg.set(tree, p.name, limit)
+    path = tmp_path / "limits.parm"
+    save_file(path, reg.values(tree))
+    loaded, unknown = apply_file(reg, Tree(), path)
+    assert unknown == [] and bits(reg.values(loaded)) == bits(reg.values(tree))
+    assert loaded == tree
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_every_limit_survives_a_float32_round_trip(side):
+    """A GCS reads the limit as float32 and writes it back: accepted, at the limit or the
+    float32 value inside it; a float32 step beyond is refused."""
+    reg = ParamRegistry()
+    for p, limit in limits(side):
+        sent = float32(reg.get(reg.set(Tree(), p.name, limit), p.name))
+        got = reg.get(reg.set(Tree(), p.name, sent), p.name)
+        inside = p.lo <= sent <= p.hi
+        assert got == (sent if inside else limit), p.name
+        assert float32(got) == sent, p.name
+        outward = np.float32(math.inf if side == "hi" else -math.inf)
+        beyond = float(np.nextafter(np.float32(limit), outward))  # the next float32 out
+        with pytest.raises(ParamError, match="allowed"):
+            reg.set(Tree(), p.name, beyond)
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_a_gcs_writes_back_every_limit_it_read(gcs, side):
+    """PARAM_SET of the limit, PARAM_REQUEST_READ, PARAM_SET of what was read: all accepted."""
+    for p, limit in limits(side):
+        default = read_param(gcs, p.name)
+        assert_accepted(param_set(gcs, p.name, limit, p.mav_type), limit, p.name)
+        assert_accepted(param_set(gcs, p.name, read_param(gcs, p.name), p.mav_type), limit, p.name)
+        param_set(gcs, p.name, default, p.mav_type)
+
+
+def assert_accepted(replies: list, value: float, name: str) -> None:
+    """One PARAM_VALUE with ``value`` (as float32), no STATUSTEXT (a refusal's)."""
+    assert [(m.get_type(), m.param_value) for m in replies] == [("PARAM_VALUE", float32(value))], name
+
+
+def read_param(gcs, name: str) -> float:
+    (reply,) = gcs.send(gcs.tx.param_request_read_encode(1, 1, name.encode(), -1))
+    return reply.param_value
+
+
+@pytest.mark.parametrize("name,value,text", [
+    ("SIM_WIND_DIR", 7.0 * 180.0 / math.pi, "401.07045659157626"),
+    ("ARMING_CHECK", 2147483647, "2147483647"),
+    ("SIM_DIST_FN", -0.0, "-0.0"), ("SIM_MASS", 4.0, "4"), ("SIM_CT", 1e-05, "1e-05")])
+def test_values_are_saved_exactly(tmp_path, name, value, text):
+    path = tmp_path / "p.parm"
+    save_file(path, {name: value})
+    assert path.read_text() == f"{name} {text}\n"
+    ((_, _, loaded),) = load_file(path)
+    assert loaded.hex() == float(value).hex()
+
+
+@given(st.sampled_from([p for p in DEFINITIONS if p.lo is not None and p.hi is not None]),
+       st.floats(0.0, 1.0))
+@settings(max_examples=300, deadline=None)
+def test_any_value_saves_and_loads_bit_for_bit(tmp_path_factory, p, fraction):
+    reg = ParamRegistry()
+    value = p.lo + fraction * (p.hi - p.lo)
+    if p.integer:
+        value = round(value)
+    tree = reg.set(Tree(), p.name, value)
+    path = tmp_path_factory.mktemp("any") / "p.parm"
+    save_file(path, reg.values(tree))
+    loaded, _ = apply_file(reg, Tree(), path)
+    assert bits(reg.values(loaded)) == bits(reg.values(tree))
+
+
+def test_a_limit_scaled_to_the_wire_and_back_stays_in_the_field_range():
+    """7 rad x 0.3 = 2.1 on the wire, and 2.1 / 0.3 = 7.000000000000001: still taken as 7."""
+    p = define("WIND_DIR_X", "config.environment.wind_from_rad", scale=0.3)
+    reg = ParamRegistry((p,))
+    for side in SIDES:
+        limit = getattr(p, side)
+        assert limit / p.scale != p.field.metadata[side]  # what would be refused
+        tree = reg.set(Tree(), p.name, limit)
+        assert tree.config.environment.wind_from_rad == p.field.metadata[side]
+        assert reg.get(tree, p.name) == limit

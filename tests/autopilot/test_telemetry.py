@@ -165,3 +165,38 @@ def test_wrong_target_system_is_ignored(gcs):
     assert replies == []
     # broadcast (0) is for us
     assert gcs.command_int(mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION).result == 0
+
+
+def test_dronekit_streams_ekf_rc_imu_and_baro(gcs):
+    """What DroneKit reads: EKF_STATUS_REPORT (is_armable), RC_CHANNELS, RAW_IMU, SCALED_PRESSURE."""
+    msgs = gcs.run(2.0)
+    ekf = [m for m in msgs if m.get_type() == "EKF_STATUS_REPORT"]
+    assert ekf and ekf[-1].flags & mavlink.EKF_PRED_POS_HORIZ_ABS and ekf[-1].flags & mavlink.EKF_POS_HORIZ_ABS
+    assert not ekf[-1].flags & mavlink.EKF_CONST_POS_MODE and ekf[-1].pos_horiz_variance < 0.5
+    rc = [m for m in msgs if m.get_type() == "RC_CHANNELS"][-1]
+    assert (rc.chancount, rc.chan1_raw, rc.chan3_raw, rc.chan18_raw) == (18, 1500, 1000, 1500)
+    imu = [m for m in msgs if m.get_type() == "RAW_IMU"][-1]
+    assert abs(imu.zacc + 1000) <= 2 and abs(imu.xacc) <= 2 and imu.xgyro == 0  # at rest: -1 g
+    assert math.isclose(math.sqrt(imu.xmag ** 2 + imu.ymag ** 2 + imu.zmag ** 2), 578, abs_tol=3)
+    baro = [m for m in msgs if m.get_type() == "SCALED_PRESSURE"][-1]
+    assert abs(baro.press_abs - 944.5) < 1.0 and abs(baro.temperature - 1120) < 10  # ISA at 584 m
+    gcs.guided_takeoff(10.0)
+    baro = [m for m in gcs.run(1.0) if m.get_type() == "SCALED_PRESSURE"][-1]
+    assert abs(baro.press_abs - 943.4) < 1.0  # about 0.11 hPa per metre
+
+
+def test_rc_channels_show_overrides_until_they_lapse(gcs):
+    gcs.send(gcs.tx.rc_channels_override_encode(1, 1, 1600, 1400, 1500, 65535, 1900, 0, 0, 0,
+                                                1234, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    rc = [m for m in gcs.run(0.3) if m.get_type() == "RC_CHANNELS"][-1]
+    assert (rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw, rc.chan5_raw, rc.chan9_raw) == \
+        (1600, 1400, 1500, 1500, 1900, 1234)
+    gcs.send(gcs.tx.rc_channels_override_encode(1, 1, 0, 65535, 65535, 65535, 65535, 65535, 65535,
+                                                65535, 65534, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    rc = [m for m in gcs.run(0.3) if m.get_type() == "RC_CHANNELS"][-1]
+    assert (rc.chan1_raw, rc.chan2_raw, rc.chan9_raw) == (1500, 1400, 1500)  # released, kept, released
+    rc = [m for m in gcs.run(1.5) if m.get_type() == "RC_CHANNELS"][-1]
+    assert rc.chan2_raw == 1500 and rc.chan5_raw == 1500  # RC_OVERRIDE_TIME passed
+    gcs.send(gcs.tx.manual_control_encode(1, 1000, -500, 1000, 250, 0))  # as ArduPilot maps it
+    rc = [m for m in gcs.run(0.5) if m.get_type() == "RC_CHANNELS"][-1]
+    assert (rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw) == (1250, 1000, 2000, 1625)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from pymavlink import mavutil
 
@@ -90,7 +91,7 @@ def test_an_unanswered_upload_is_re_requested_then_cancelled(vp):
     t0 = time.monotonic()
     requests, ack = [], None
     while ack is None:
-        m = recv(conn, ["MISSION_REQUEST_INT", "MISSION_ACK"], 10)
+        m = recv(conn, ["MISSION_REQUEST", "MISSION_ACK"], 10)
         if m.get_type() == "MISSION_ACK":
             ack = m
         else:
@@ -201,3 +202,57 @@ def test_ground_tools_mission_names_a_bad_file(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "ground_tools.mission", str(bad), "--timeout", "1"],
                           capture_output=True, text=True, timeout=timeout(30))
     assert proc.returncode == 2 and proc.stderr.startswith(f"error: {bad}: item 0 is a 'ComplexItem'")
+
+
+@pytest.mark.parametrize("legacy", [False, True], ids=["MISSION_ITEM_INT", "MISSION_ITEM"])
+def test_the_upload_handshake_asks_with_mission_request_and_takes_either_item(vp, legacy):
+    """As ArduPilot: MISSION_REQUEST for every item; QGC/MAVSDK/MAVProxy answer with
+    MISSION_ITEM_INT, DroneKit with MISSION_ITEM (float degrees)."""
+    conn = vp.conn
+    items = [item_int(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, (0, 0, 0, 0), *HOME[:2], HOME[2]),
+             item_int(1, REL, M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN), 0, 0, 10),
+             item_int(2, REL, M.MAV_CMD_NAV_WAYPOINT, (0, 0, 0, 0), *latlon(20, 5), 12)]
+    conn.mav.mission_count_send(1, 1, len(items), 0)
+    asked = []
+    while True:
+        m = recv(conn, ["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], 10)
+        if m.get_type() == "MISSION_ACK":
+            break
+        asked.append((m.get_type(), m.seq))
+        it = items[m.seq]
+        if legacy:
+            conn.mav.mission_item_send(1, 1, it.seq, it.frame, it.command, 0, 1, it.param1, it.param2,
+                                       it.param3, it.param4, it.x * 1e-7, it.y * 1e-7, it.z)
+        else:
+            conn.mav.send(it)
+    assert asked == [("MISSION_REQUEST", s) for s in range(3)] and m.type == M.MAV_MISSION_ACCEPTED
+    got = download(conn)
+    assert abs(got[2].x - items[2].x) <= (20 if legacy else 0) and got[2].z == 12
+
+
+def test_guided_mission_items_and_roi_over_the_wire(vp):
+    """MISSION_ITEM current 2 (go to), current 3 (altitude), DO_SET_ROI: what DroneKit sends."""
+    conn = vp.conn
+    for cmd, params in ((M.MAV_CMD_DO_SET_MODE, (1, 4)), (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)),
+                        (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 6))):
+        conn.mav.command_long_send(1, 1, cmd, 0, *(list(params) + [0] * 7)[:7])
+        assert recv(conn, "COMMAND_ACK", 5, lambda a, c=cmd: a.command == c).result == 0
+    recv(conn, "GLOBAL_POSITION_INT", 30, lambda p: p.relative_alt > 5500)
+    lat, lon = latlon(25, -10)
+    conn.mav.mission_item_send(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, 2, 0,
+                               0, 0, 0, 0, lat, lon, 9)
+    assert recv(conn, "MISSION_ACK", 5).type == M.MAV_MISSION_ACCEPTED
+    lat32, lon32 = (float(np.float32(v)) * 1e7 for v in (lat, lon))  # MISSION_ITEM carries float32
+    pos = recv(conn, "GLOBAL_POSITION_INT", 40,
+               lambda p: abs(p.lat - lat32) < 10 and abs(p.lon - lon32) < 10
+               and abs(p.relative_alt - 9000) < 300)
+    conn.mav.mission_item_send(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, 3, 0,
+                               0, 0, 0, 0, 0, 0, 14)
+    assert recv(conn, "MISSION_ACK", 5).type == M.MAV_MISSION_ACCEPTED
+    recv(conn, "GLOBAL_POSITION_INT", 30, lambda p: abs(p.relative_alt - 14000) < 300
+         and abs(p.lat - pos.lat) < 30)
+    roi_lat, roi_lon = latlon(25, 30)  # due east of the vehicle
+    conn.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_ROI, 0, 0, 0, 0, 0, roi_lat, roi_lon, 0)
+    assert recv(conn, "COMMAND_ACK", 5, lambda a: a.command == M.MAV_CMD_DO_SET_ROI).result == 0
+    att = recv(conn, "ATTITUDE", 20, lambda a: abs(a.yaw - math.pi / 2) < math.radians(2))
+    assert abs(att.yaw - math.pi / 2) < math.radians(2)

@@ -183,13 +183,62 @@ def test_setup_signing_sets_clears_and_refuses():
     s = Signing()
     mav = gcs(None)
     msg = mav.setup_signing_encode(1, 1, list(KEY), T0)
-    assert apply_setup_signing(s, msg, 1, armed=True) == (False, "SETUP_SIGNING refused: armed")
-    assert apply_setup_signing(s, mav.setup_signing_encode(0, 0, list(KEY), T0), 1, False)[0] is False
-    assert apply_setup_signing(s, msg, 1, armed=False) == (True, "Signing key set")
+    assert apply_setup_signing(s, msg, 1, armed=True, trusted=True) == (False, "SETUP_SIGNING refused: armed")
+    assert apply_setup_signing(s, mav.setup_signing_encode(0, 0, list(KEY), T0), 1, False, True)[0] is False
+    assert apply_setup_signing(s, msg, 1, armed=False, trusted=True) == (True, "Signing key set")
     assert s.key == KEY and s.timestamp == T0
     off = mav.setup_signing_encode(1, 1, [0] * 32, 0)
-    assert apply_setup_signing(s, off, 1, False) == (True, "Signing off")
+    assert apply_setup_signing(s, off, 1, False, trusted=True) == (True, "Signing off")
     assert not s.active
+
+
+def test_a_keyless_vehicle_takes_a_key_only_from_a_trusted_link():
+    s = Signing()
+    msg = gcs(None).setup_signing_encode(1, 1, list(KEY), T0)
+    done, text = apply_setup_signing(s, msg, 1, armed=False, trusted=False)
+    assert not done and "trusted link" in text and "--link URL,trusted" in text and not s.active
+
+
+def test_the_key_holder_may_rotate_or_clear_the_key_from_any_link():
+    s = Signing(KEY, timestamp=T0)
+    codec = PeerCodec(1, signing=s)
+    [rotate] = codec.decode(bytes(gcs().setup_signing_encode(1, 1, list(OTHER), T0).pack(gcs())))
+    assert rotate.get_signed() and apply_setup_signing(s, rotate, 1, False, trusted=False)[0]
+    assert s.key == OTHER
+    unsigned = gcs(None).setup_signing_encode(1, 1, [0] * 32, 0)  # a stranger's, unsigned
+    assert not apply_setup_signing(s, unsigned, 1, False, trusted=False)[0] and s.key == OTHER
+
+
+@pytest.mark.parametrize("stamp", [signing.SETUP_TIMESTAMP_MAX + 1, 2**48 - 1, 2**48, 2**64 - 1])
+def test_a_timestamp_beyond_48_bits_is_refused_and_ours_saturates(stamp):
+    s = Signing()
+    msg = gcs(None).setup_signing_encode(1, 1, list(KEY), stamp)
+    assert apply_setup_signing(s, msg, 1, False, trusted=True) == (
+        False, "SETUP_SIGNING refused: initial_timestamp beyond 48 bits, or within a year of it")
+    if stamp > signing.TIMESTAMP_MAX:
+        with pytest.raises(SigningKeyError):
+            s.set_key(KEY, stamp)
+    s.set_key(KEY, signing.TIMESTAMP_MAX - 1)  # the shell's clock could get there: sending never fails
+    codec = PeerCodec(1, signing=s)
+    msg = mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 0, 3)
+    frames = [codec.encode(msg) for _ in range(3)]
+    assert all(signing.is_signed(f) for f in frames) and s.timestamp == signing.TIMESTAMP_MAX
+
+
+def test_a_trusted_codec_passes_unsigned_frames_and_still_checks_signed_ones():
+    s = Signing(KEY, timestamp=T0)
+    codec = PeerCodec(1, signing=s, trusted=True)
+    assert len(codec.decode(arm(gcs(None)))) == 1 and s.stats.counts["trusted"] == 1
+    assert codec.decode(arm(gcs(OTHER))) == [] and codec.stats.bad_signature == 1
+
+
+def test_a_message_that_cannot_be_packed_is_not_sent_and_reported():
+    faults = []
+    codec = PeerCodec(1, on_fault=lambda where, exc: faults.append((where, type(exc).__name__)))
+    bad = mavlink.MAVLink_heartbeat_message(2, 3, 2**40, 0, 0, 3)  # custom_mode is a uint32
+    assert codec.encode(bad) is None and codec.stats.unsendable == 1
+    assert faults == [("sending HEARTBEAT", "error")]
+    assert codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 0, 3)) is not None
 
 
 def test_signatures_are_stripped_for_logs():

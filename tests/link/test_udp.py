@@ -1,11 +1,12 @@
 """Connection strings and the asyncio UDP endpoint, on 127.0.0.1 only."""
 
 import asyncio
+import math
 import socket
 
 import pytest
 
-from mavhexa.link.udp import PEERS_MAX, LinkError, LinkUrl, UdpLink, parse_url
+from mavhexa.link.udp import PEER_QUIET_S, PEERS_MAX, LinkError, LinkUrl, UdpLink, parse_url
 
 
 @pytest.mark.parametrize("text,url", [
@@ -15,13 +16,15 @@ from mavhexa.link.udp import PEERS_MAX, LinkError, LinkUrl, UdpLink, parse_url
     ("udpin://0.0.0.0:14540", LinkUrl("udpin", "0.0.0.0", 14540)),
     ("udpin::14540", LinkUrl("udpin", "0.0.0.0", 14540)),
     ("UDPOUT:localhost:9", LinkUrl("udpout", "localhost", 9)),
+    ("udpin:127.0.0.1:14560,trusted", LinkUrl("udpin", "127.0.0.1", 14560, trusted=True)),
 ])
 def test_parse(text, url):
     assert parse_url(text) == url
 
 
 @pytest.mark.parametrize("text", ["tcp:127.0.0.1:5760", "udpout:127.0.0.1", "udpout::14550",
-                                  "udpin:127.0.0.1:70000", "udpout:127.0.0.1:x", "14550"])
+                                  "udpin:127.0.0.1:70000", "udpout:127.0.0.1:x", "14550",
+                                  "udpin:127.0.0.1:14560,trusting"])
 def test_parse_errors(text):
     with pytest.raises(LinkError):
         parse_url(text)
@@ -42,7 +45,7 @@ def test_udpin_receives_and_tracks_peers():
                 await asyncio.sleep(0.01)
             data, addr = link.inbox.popleft()
             assert data == b"hello" and addr == s.getsockname()
-            assert link.heard(addr) == (True, None) and link.heard(addr) == (False, None)
+            assert link.admit(addr, 0.0) == (True, None) and addr in link.peers
             link.send(b"back", addr)
             s.settimeout(2)
             assert s.recvfrom(100)[0] == b"back"
@@ -66,15 +69,32 @@ def test_udpout_to_a_closed_port_keeps_going():
     asyncio.run(main())
 
 
-def test_peer_table_is_bounded_and_keeps_the_destination():
+def test_peer_table_is_bounded_keeps_the_destination_and_never_evicts_a_live_peer():
     link = UdpLink(LinkUrl("udpout", "127.0.0.1", 9))
     link.fixed = ("127.0.0.1", 9)
-    link.peers[link.fixed] = None
-    evicted = []
-    for i in range(PEERS_MAX + 5):
-        evicted.append(link.heard(("127.0.0.1", 1000 + i))[1])
-    assert len(link.peers) == PEERS_MAX and link.fixed in link.peers
-    assert evicted[-1] == ("127.0.0.1", 1000 + 5)  # the destination takes one of the places
+    link.peers[link.fixed] = math.inf
+    for i in range(PEERS_MAX - 1):
+        assert link.admit(("127.0.0.1", 1000 + i), now_s=float(i)) == (True, None)
+    # full of live peers: a newcomer is refused, whatever it sends
+    assert link.admit(("127.0.0.1", 2000), now_s=PEER_QUIET_S - 1.0) == (False, None)
+    assert ("127.0.0.1", 2000) not in link.peers and len(link.peers) == PEERS_MAX
+    # the oldest peer speaks again: it is live, the next oldest (heard at 1 s) is the quiet one
+    link.heard(("127.0.0.1", 1000), now_s=PEER_QUIET_S)
+    assert link.admit(("127.0.0.1", 2000), now_s=PEER_QUIET_S + 1.0) == (True, ("127.0.0.1", 1001))
+    assert link.fixed in link.peers and len(link.peers) == PEERS_MAX
+    # the destination is never forgotten, however quiet
+    for i in range(3 * PEERS_MAX):
+        link.admit(("127.0.0.1", 3000 + i), now_s=1e6 + PEER_QUIET_S * i)
+    assert link.fixed in link.peers
+
+
+def test_a_trusted_link_trusts_its_destination_or_every_sender():
+    out = UdpLink(parse_url("udpout:127.0.0.1:14550,trusted"))
+    out.fixed = ("127.0.0.1", 14550)
+    assert out.trusts(out.fixed) and not out.trusts(("127.0.0.1", 5555))
+    inn = UdpLink(parse_url("udpin:127.0.0.1:14560,trusted"))
+    assert inn.trusts(("127.0.0.1", 5555))
+    assert not UdpLink(parse_url("udpin:127.0.0.1:14560")).trusts(("127.0.0.1", 5555))
 
 
 def test_inbox_is_bounded():

@@ -114,21 +114,25 @@ def test_pymavlink_with_the_key_is_obeyed_others_are_refused_and_counted(tmp_pat
                               condition=f"COMMAND_ACK.command=={M.MAV_CMD_DO_SET_MODE}")
         assert ack.result == 0
 
-        peer.send(command_frame(sender(None), M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION))
-        assert acked(peer, M.MAV_CMD_REQUEST_MESSAGE, WAIT_S), "unsigned read-only requests pass"
+        request_home = (M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION)
+        peer.send(command_frame(sender(None), *request_home))
+        assert not acked(peer, M.MAV_CMD_REQUEST_MESSAGE), "an unsigned stranger is not a peer"
+        assert peer.wait("HEARTBEAT", seconds=0.5) is None, "... and gets no telemetry"
         for mav in (sender(None), sender(WRONG_KEY)):  # unsigned, then signed with the wrong key
             peer.send(command_frame(mav, M.MAV_CMD_DO_SET_MODE, 1, 2))  # ALT_HOLD
             assert not acked(peer, M.MAV_CMD_DO_SET_MODE)
         good = sender(KEY, sysid=251)
         frame = command_frame(good, M.MAV_CMD_DO_SET_MODE, 1, 4)
-        peer.send(frame)
+        peer.send(frame)  # its first signed frame makes it a peer
         assert acked(peer, M.MAV_CMD_DO_SET_MODE)
         peer.send(frame)  # the same frame again: a replay
         assert not acked(peer, M.MAV_CMD_DO_SET_MODE)
+        peer.send(command_frame(sender(None), *request_home))
+        assert acked(peer, M.MAV_CMD_REQUEST_MESSAGE, WAIT_S), "a peer's unsigned read-only requests pass"
 
         status = conn.recv_match(type="SYS_STATUS", blocking=True, timeout=WAIT_S,
-                                 condition="SYS_STATUS.errors_count2>=3")
-        assert status is not None and status.errors_count2 == 3
+                                 condition="SYS_STATUS.errors_count2>=4")
+        assert status is not None and status.errors_count2 == 4
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=WAIT_S)
         assert hb.custom_mode == 4, "GUIDED from the signed frame; not ALT_HOLD"
 

@@ -72,6 +72,39 @@ def test_bad_messages_are_refused_with_a_reason(text, reason):
     assert reason in str(err.value)
 
 
+HUGE = "1" + "0" * 400  # a JSON integer no float can hold: float() raises OverflowError
+
+
+@pytest.mark.parametrize("template, reason", [
+    ('{"type": "set_param", "name": "SIM_WIND_SPD", "value": %s}', "value is not a finite number"),
+    ('{"type": "set_rate", "rate_hz": %s}', "rate_hz is not a finite number"),
+    ('{"type": "command", "action": "gust", "vector_ned_n": [0, 0, %s], "duration_s": 1}',
+     "vector_ned_n[2] is not a finite number"),
+    ('{"type": "command", "action": "gust", "vector_ned_n": [0, 0, 1], "duration_s": %s}',
+     "duration_s is not a finite number"),
+    ('{"type": "command", "action": "fail_rotor", "index": %s}', "index must be an integer in"),
+    ('{"type": "command", "action": "pause", "id": %s}', "id must be an integer in"),
+])
+@pytest.mark.parametrize("number", [HUGE, "-" + HUGE, "1e400", "-1e400", HUGE + ".5"])
+def test_numbers_beyond_the_float_range_are_refused_naming_the_field(template, reason, number):
+    text = template % number
+    with pytest.raises(ControlError) as err:
+        parse_control(text)
+    assert reason in str(err.value) and len(str(err.value)) < 100  # the number is not echoed
+    reply = handle_text(text, FakeSim(), lambda r: None)
+    assert reply["type"] == "error" and reason in reply["error"]
+
+
+def test_integer_ids_are_bounded_to_what_javascript_holds_exactly():
+    sim = FakeSim()
+    for mid in (controls.ID_INT_MAX, -controls.ID_INT_MAX, 0):
+        assert handle_text(msg(type="command", action="pause", id=mid), sim, lambda r: None) == {
+            "type": "ack", "id": mid, "request": "command", "action": "pause"}
+    for mid in (controls.ID_INT_MAX + 1, -controls.ID_INT_MAX - 1, int(HUGE)):
+        reply = handle_text(msg(type="command", action="pause", id=mid), sim, lambda r: None)
+        assert reply["id"] is None and "id must be an integer in" in reply["error"]
+
+
 def test_size_limit_counts_bytes_not_characters():
     name = "é" * 1100  # 1100 characters, 2200 bytes
     with pytest.raises(ControlError, match="longer than"):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import http.client
 import json
+import logging
 import os
 import socket
 import threading
@@ -243,6 +244,69 @@ def test_bad_messages_get_error_frames_and_the_link_and_vehicle_go_on():
         assert request(ws, type="set_param", name="SIM_WIND_SPD", value=1)["type"] == "ack"
         assert len(frames_for(ws, 0.5)) > 20
         assert st.sim.ticks > ticks
+
+
+HUGE = "1" + "0" * 400  # beyond the float range as an integer; 1e400 parses as inf
+HUGE_NUMBERS = [
+    ('{"type":"set_param","name":"SIM_WIND_SPD","value":%s}', "value"),
+    ('{"type":"set_rate","rate_hz":%s}', "rate_hz"),
+    ('{"type":"command","action":"gust","vector_ned_n":[%s,0,0],"duration_s":1}',
+     "vector_ned_n[0]"),
+    ('{"type":"command","action":"gust","vector_ned_n":[0,0,0],"duration_s":%s}', "duration_s"),
+    ('{"type":"command","action":"fail_rotor","index":%s}', "index"),
+    ('{"type":"command","action":"pause","id":%s}', "id"),
+]
+
+
+def test_numbers_beyond_the_float_range_get_error_frames_naming_the_field(caplog):
+    with SimThread() as st, ws_connect(st) as ws:
+        for template, field in HUGE_NUMBERS:
+            for number in (HUGE, "-" + HUGE, "1e400", "-1e400"):
+                ws.send(template % number)
+                err = next_message(ws, lambda m: m["type"] not in ("frame", "hello", "param"))
+                assert err["type"] == "error" and err["error"].startswith(field + " "), err
+                assert "internal error" not in err["error"]
+        assert st.sim.get_param("SIM_WIND_SPD") == 0.0 and st.sim.commands == []
+        assert request(ws, type="set_param", name="SIM_WIND_SPD", value=2)["type"] == "ack"
+    assert [r for r in caplog.records if r.levelno >= logging.WARNING] == []
+
+
+def test_an_internal_error_is_logged_once_per_cause_and_the_link_goes_on(caplog, monkeypatch):
+    def broken(name, value):
+        raise RuntimeError(f"registry is broken for {value}")
+
+    def failures() -> list[logging.LogRecord]:
+        return [r for r in caplog.records if r.name == server.__name__]
+
+    with SimThread() as st, ws_connect(st) as ws:
+        st.sim.set_param = broken
+        for i in range(51):
+            if i == 50:
+                monkeypatch.setattr(server, "ERROR_LOG_EVERY_S", 0.0)  # as if a minute went by
+            ws.send(json.dumps({"type": "set_param", "name": "SIM_WIND_SPD", "value": i}))
+            reply = next_message(ws, lambda m: m["type"] == "error")
+            assert reply["error"] == f"internal error: RuntimeError: registry is broken for {i}.0"
+            if i == 49:
+                assert len(failures()) == 1 and failures()[0].exc_info is not None  # a traceback
+        assert len(failures()) == 2 and failures()[1].exc_info is None  # a count, no traceback
+        assert "(50 times since it was last logged)" in failures()[1].getMessage()
+        assert request(ws, type="command", action="pause")["type"] == "ack"  # the link goes on
+        assert len(failures()) == 2
+
+
+def test_a_broken_status_is_logged_once_and_the_heartbeat_goes_on(caplog):
+    def broken():
+        raise RuntimeError("no status")
+
+    with SimThread() as st, ws_connect(st) as ws:
+        assert request(ws, type="command", action="pause")["type"] == "ack"  # frames stop
+        next_message(ws, lambda m: m["type"] == "status")
+        st.sim.status = broken
+        time.sleep(3 * server.STATUS_EVERY_S)  # three heartbeats
+        logged = [r for r in caplog.records if r.name == server.__name__]
+        assert len(logged) == 1 and "sim.status() failed" in logged[0].getMessage()
+        del st.sim.status  # mended: the heartbeat still runs
+        assert next_message(ws, lambda m: m["type"] == "status")["paused"] is True
 
 
 def test_a_message_over_the_hard_limit_closes_only_that_connection():
