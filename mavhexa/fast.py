@@ -42,7 +42,7 @@ import numpy as np
 
 from mavhexa.control.base import ControlOutput, DisturbanceTruth
 from mavhexa.control.guidance import Reference
-from mavhexa.model.plant import Kinematics
+from mavhexa.model.plant import RATE_MAX_RAD_S, Kinematics
 from mavhexa.model.rotors import MixResult
 from mavhexa.params import Config
 from mavhexa.vehicle import Setpoint, Signals, Vehicle
@@ -386,7 +386,7 @@ def _plant_step(st, c, dt, env):
     lo, hi = c[C_W_LO], c[C_W_HI]
     for i in range(N_ROTORS):
         w = st[S_CMD + i]
-        st[S_CLIP + i] = lo if w < lo else hi if w > hi else w
+        st[S_CLIP + i] = 0.0 if w <= 0.0 else lo if w < lo else hi if w > hi else w
     _integrate(st, c, dt, paper, n, env)
     x = st[S_XN:S_XN + 19]
     if paper:
@@ -397,6 +397,11 @@ def _plant_step(st, c, dt, env):
         norm = math.sqrt(x[6] ** two + x[7] ** two + x[8] ** two + x[9] ** two)
         for i in range(6, 10):
             x[i] = x[i] / norm
+    ri = 9 if paper else 10  # plant.bound_rates
+    r2 = x[ri] * x[ri] + x[ri + 1] * x[ri + 1] + x[ri + 2] * x[ri + 2]
+    if r2 > RATE_MAX_RAD_S * RATE_MAX_RAD_S:
+        s = RATE_MAX_RAD_S / math.sqrt(r2)
+        x[ri], x[ri + 1], x[ri + 2] = x[ri] * s, x[ri + 1] * s, x[ri + 2] * s
     ground = not x[2] < 0.0
     if ground:  # the legs carry it: level, still, on z = 0
         yaw = x[8] if paper else _yaw_from_quat(x[6], x[7], x[8], x[9])

@@ -13,6 +13,13 @@ cannot starve the physics; the rest wait in the link's bounded inbox. A datagram
 while the loop waits for the next tick is handled at once (within the same bound), so a
 command is answered without waiting for a tick.
 
+Nothing a peer sends stops the loop: a datagram, a tick or a hook that raises is a fault for
+the autopilot to count and report (``Autopilot.fault``), and the loop goes on. A sender
+becomes a peer on its first valid frame (:meth:`Runtime._datagram`, :meth:`UdpLink.admit`).
+After every batch the log's and the parameter file's write failures (``fault``) are told to
+the autopilot (a STATUSTEXT, a pre-arm failure), and the first traceback of each new kind of
+fault goes to standard error.
+
 This is the only module that reads a clock. It does not care which Vehicle the autopilot
 flies (the pure-Python one or ``mavhexa.fast``'s). :class:`SimControl` gives the dashboard
 (``mavhexa.web``) its view of the running simulator: signals, status, parameters, pause,
@@ -265,7 +272,10 @@ class Runtime:
             idle = 0
             data, addr = link.inbox.popleft()
             budget -= 1
-            self._datagram(i, link, data, addr)
+            try:
+                self._datagram(i, link, data, addr)
+            except Exception as exc:  # noqa: BLE001 - no datagram may stop the loop
+                self.ap.fault("receiving a datagram", exc)
 
     def _datagram(self, i: int, link: UdpLink, data: bytes, addr: tuple[str, int]) -> None:
         """Decode one datagram and handle its frames. A sender becomes a peer on its first

@@ -150,6 +150,17 @@ def test_landed_takeoff_land_disarm():
     assert got.on_ground and got.signals().control is None
 
 
+@pytest.mark.parametrize("model", ["full", "paper"])
+def test_a_tumbling_airframe_has_its_rates_bounded_the_same_way(model):
+    """10 N m about north, twice what the rotors can answer: it tumbles at RATE_MAX_RAD_S."""
+    from mavhexa.model.plant import RATE_MAX_RAD_S
+    cfg = Config.from_dict({"sim": {"model": model}, "environment": {"moment_ned_nm": [10.0, 0.0, 0.0]}})
+    ref, got, _ = side_by_side(cfg, 1.0, HOVER, every=2)  # before it reaches the ground
+    rates = got.signals().kin.euler_rate_rad_s if model == "paper" else got.signals().kin.rate_frd_rad_s
+    assert RATE_MAX_RAD_S * 0.9 < math.sqrt(sum(r * r for r in rates)) <= RATE_MAX_RAD_S * (1 + 1e-12)
+    assert all(map(math.isfinite, got.x)) and got.nan_rejects == 0
+
+
 class NaNForce(Environment):
     """An environment whose disturbance force is NaN for 10 ms from t = 1 s."""
 

@@ -8,8 +8,12 @@
 - ``failsafes``: GCS loss, rotor failures, battery, fence, gusts, ground contact, in simulation
   time (:mod:`.failsafes`);
 - ``kill9``: SIGKILL during parameter saves and tlog writes (:mod:`.killnine`);
-- ``load``: a flood from a second process at rising rates, and 20 GCS links (:mod:`.load`).
+- ``load``: a flood from a second process at rising rates, and 20 GCS links (:mod:`.load`);
+- ``hostile``: one scenario per finding of a hostile review (SETUP_SIGNING, the peer table,
+  FS_GCS and SYSID_MYGCS, warning floods, write failures, parameter files, the dashboard),
+  against real vehicle processes (:mod:`.hostile`).
 
-The default size fits CI (about a minute on two cores); ``--full`` runs the bigger one (30 s of
-flood at 20,000 messages/s). Every campaign talks only to 127.0.0.1 and stops by itself.
+The default size fits CI (about 75 s on two cores); ``--full`` runs the bigger one (10^6 fuzz
+datagrams, 30 s of flood at 20,000 messages/s). Every campaign talks only to 127.0.0.1 and
+stops by itself.
 """

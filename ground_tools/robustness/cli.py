@@ -1,11 +1,12 @@
 """``python -m ground_tools.robustness [--json] [--full] [--only NAME ...]``: every campaign, one report.
 
 The JSON object has one key per campaign (``fuzz``, ``signing``, ``failsafes``, ``kill9``,
-``load``), each that campaign's figures (or ``{"error": ...}`` if it could not run), and a
-``summary`` with the headline figures: datagrams tried, rejected and crashes; the flood rate
-held with its late-tick fraction and ACK p99; each failsafe scenario's outcome; signing checks
-tried and refused; kill -9 checks. The exit status is 1 if anything crashed, a campaign failed
-to run, or a check came out wrong; it never depends on timing.
+``load``, ``hostile``), each that campaign's figures (or ``{"error": ...}`` if it could not
+run), and a ``summary`` with the headline figures: datagrams tried, rejected and crashes; the
+flood rate held with its late-tick fraction and ACK p99; each failsafe scenario's outcome;
+signing checks tried and refused; kill -9 checks; hostile-peer scenarios run and failed. The
+exit status is 1 if anything crashed, a campaign failed to run, or a check came out wrong; it
+never depends on timing.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import traceback
 from collections.abc import Callable
 
 from ground_tools.common import tool_parser
-from ground_tools.robustness import failsafes, fuzz, killnine, load, signing
+from ground_tools.robustness import failsafes, fuzz, hostile, killnine, load, signing
 
 CAMPAIGNS: dict[str, Callable[[bool], object]] = {
     "fuzz": lambda full: fuzz.campaign(full),
@@ -24,6 +25,7 @@ CAMPAIGNS: dict[str, Callable[[bool], object]] = {
     "failsafes": lambda full: failsafes.campaign(full),
     "kill9": lambda full: killnine.campaign(full),
     "load": lambda full: load.campaign(full),
+    "hostile": lambda full: hostile.campaign(full),
 }
 
 
@@ -71,8 +73,12 @@ def summary(report: dict) -> dict:
         out.update(flood_rate_held_per_s=ld["flood"]["rate_held_per_s"],
                    flood_late_tick_fraction=longest["late_fraction"], flood_ack_p99_ms=longest["ack_p99_ms"],
                    links_ok=ld["many_links"]["ok"])
+    hs = report.get("hostile")
+    if isinstance(hs, dict) and "error" not in hs:
+        out.update(hostile_scenarios=hs["scenarios"], hostile_failures=hs["failures"],
+                   hostile_observations=sorted(hs.get("observations", {})))
     wrong = bool(out.get("crashes") or out.get("fuzz_problems") or out.get("signing_failures")
-                 or out.get("failsafes_not_ok")
+                 or out.get("failsafes_not_ok") or out.get("hostile_failures")
                  or out.get("kill9_param_files_valid", 0) != out.get("kill9_param_kills", 0)
                  or out.get("kill9_tlog_ok") is False)
     out["campaign_errors"] = errors
@@ -97,16 +103,23 @@ def text(report: dict) -> str:
         lines.append(f"flood: {s['flood_rate_held_per_s']}/s held, late ticks "
                      f"{s['flood_late_tick_fraction']}, ACK p99 {s['flood_ack_p99_ms']} ms; "
                      f"20 links {'ok' if s['links_ok'] else 'NOT ok'}")
+    if "hostile_scenarios" in s:
+        failed = s["hostile_failures"]
+        lines.append(f"hostile: {s['hostile_scenarios']} scenarios, {len(failed)} failures"
+                     + (f" ({', '.join(failed)})" if failed else "")
+                     + (f"; observations in {', '.join(s['hostile_observations'])}"
+                        if s["hostile_observations"] else ""))
     lines += [f"campaign error: {name}: {report[name]['error']}" for name in s["campaign_errors"]]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = tool_parser("robustness", "Hostile input, signing, failsafes, kill -9 and load campaigns "
-                                  "against mavhexa (127.0.0.1 only).", connection=False)
+    p = tool_parser("robustness", "Hostile input, signing, failsafes, kill -9, load and hostile-peer "
+                                  "campaigns against mavhexa (127.0.0.1 only).", connection=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--full", action="store_true",
-                   help="the bigger size: 100,000 fuzz datagrams, 20 kills, 30 s of flood at 20,000/s")
+                   help="the bigger size: 100,000 fuzz datagrams, 20 kills, 30 s of flood at "
+                        "20,000/s, 30 s of 400 PARAM_SET/s")
     p.add_argument("--only", nargs="+", choices=sorted(CAMPAIGNS), metavar="NAME",
                    help=f"run only these campaigns ({', '.join(CAMPAIGNS)})")
     args = p.parse_args(argv)

@@ -253,6 +253,9 @@ class Autopilot:
         r = self.tree.config.rotor
         if r.omega_min_rad_s >= r.omega_max_rad_s:
             extra.append("SIM_MOT_WMIN is not below SIM_MOT_WMAX")
+        a = self.tree.config.airframe
+        if len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_min_rad_s ** 2 >= a.mass_kg * a.gravity_m_s2:
+            extra.append("SIM_MOT_WMIN lifts more than the weight: it could never descend")
         extra += [f"{name.capitalize()} not writable" for name in sorted(self.storage_faults)]
         return prearm_failures(self.modes.mode, self.vehicle.on_ground, self.failsafe.healthy(self.time_s),
                                self.tree.config, self.failsafe.battery_level > 0, extra)

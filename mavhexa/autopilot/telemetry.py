@@ -62,6 +62,7 @@ G0_M_S2 = 9.80665  # standard gravity: accelerations on the wire are in milli-g
 #: the earth's magnetic field where the vehicle flies (NED, gauss): fixed, about Canberra's
 MAG_FIELD_NED_G = (0.235, 0.050, -0.525)
 ISA_P0_PA, ISA_T0_K, ISA_LAPSE_K_M, ISA_EXPONENT = 101325.0, 288.15, 0.0065, 5.25588
+ISA_ALT_MIN_M, ISA_ALT_MAX_M = -1000.0, 11000.0  # where the troposphere formula holds
 #: EKF_STATUS_REPORT flags of a healthy estimate with an absolute position (what ArduPilot
 #: reports once its EKF is running with GPS); DroneKit's is_armable reads PRED_POS_HORIZ_ABS
 EKF_HEALTHY = (mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_VELOCITY_VERT
@@ -211,8 +212,8 @@ def raw_imu(v: View) -> Msg:
 
 def scaled_pressure(v: View) -> Msg:
     """The barometer: the ISA standard atmosphere's pressure (hPa) and temperature at the
-    vehicle's altitude above sea level."""
-    alt_m = v.origin[2] - v.sig.kin.pos_ned_m[2]
+    vehicle's altitude above sea level (its troposphere formula: held at -1 km and 11 km)."""
+    alt_m = min(max(v.origin[2] - v.sig.kin.pos_ned_m[2], ISA_ALT_MIN_M), ISA_ALT_MAX_M)
     temp_k = ISA_T0_K - ISA_LAPSE_K_M * alt_m
     press_pa = ISA_P0_PA * (temp_k / ISA_T0_K) ** ISA_EXPONENT
     return mavlink.MAVLink_scaled_pressure_message(_ms(v), press_pa / 100.0, 0.0,

@@ -15,21 +15,52 @@ stream timestamp, read-only policy; a ``trusted`` codec, on a link the operator 
 unsigned frames pass as ArduPilot's USB channel does) and a refused one is dropped and counted
 like a malformed one; outgoing MAVLink 2 frames are signed with the codec's ``link_id``.
 
-Encoding never raises either: a message that cannot be packed (a field out of its type's
-range) is not sent, and ``on_fault(where, exc)`` is told, so no message of ours can stop the
-vehicle.
+Encoding never raises either. A message whose values do not fit their wire types (a speed
+beyond int16 cm/s when the simulation diverges, a current beyond int16 cA) is sent with each
+field saturated to its type (:func:`saturated`, counted in ``CodecStats.saturated``), so the
+GCS keeps seeing SYS_STATUS and ATTITUDE whatever the state; one that still cannot be packed
+is not sent, and ``on_fault(where, exc)`` is told, so no message of ours can stop the vehicle.
 """
 
 from __future__ import annotations
 
+import copy
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.link.signing import Signing, Verdict, read_only
 
 MAGIC_V1 = mavlink.PROTOCOL_MARKER_V1  # 0xFE
+FLT_MAX = 3.4028234663852886e38         # the largest float32
+_INT_RANGES = {f"{sign}int{bits}_t": ((0, 2**bits - 1) if sign else (-2**(bits - 1), 2**(bits - 1) - 1))
+               for sign in ("u", "") for bits in (8, 16, 32, 64)}
+_INT_RANGES["uint8_t_mavlink_version"] = (0, 255)
+
+
+def _saturate(value: Any, ftype: str) -> Any:
+    if isinstance(value, list):
+        return [_saturate(v, ftype) for v in value]
+    limits = _INT_RANGES.get(ftype)
+    if limits is not None:
+        if isinstance(value, float):
+            value = int(value) if math.isfinite(value) else 0
+        return min(max(value, limits[0]), limits[1]) if isinstance(value, int) else value
+    if ftype == "float" and isinstance(value, float) and math.isfinite(value) and abs(value) > FLT_MAX:
+        return math.copysign(math.inf, value)
+    return value
+
+
+def saturated(msg: mavlink.MAVLink_message) -> mavlink.MAVLink_message:
+    """A copy of ``msg`` with every number clipped to its wire type (integers to their range,
+    floats beyond float32 to infinity)."""
+    out = copy.copy(msg)
+    for name, ftype in zip(msg.fieldnames, msg.fieldtypes):
+        setattr(out, name, _saturate(getattr(msg, name), ftype))
+    return out
 
 
 @dataclass
@@ -44,6 +75,7 @@ class CodecStats:
     bad_signature: int = 0
     replay: int = 0     # refused by signing: an old timestamp (replayed or stale)
     sent: int = 0
+    saturated: int = 0   # our messages sent with values clipped to their wire types
     unsendable: int = 0  # our messages that could not be packed (told to on_fault)
 
     @property
@@ -131,7 +163,11 @@ class PeerCodec:
             if sign.sign_outgoing:
                 sign.secret_key, sign.link_id = self.signing.key, self.link_id
                 sign.timestamp = self.signing.next_timestamp()
-            buf = msg.pack(tx, force_mavlink1=v1)
+            try:
+                buf = msg.pack(tx, force_mavlink1=v1)
+            except (OverflowError, ValueError, TypeError, mavlink.struct.error):
+                buf = saturated(msg).pack(tx, force_mavlink1=v1)
+                self.stats.saturated += 1
         except Exception as exc:  # noqa: BLE001 - one bad message must not stop the vehicle
             self.stats.unsendable += 1
             if self.on_fault is not None:

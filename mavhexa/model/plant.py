@@ -18,6 +18,13 @@ paper's Section 4 state space with its typos corrected (corrections 3, 5, 6 in d
 accelerations = M_T / J + b_i (cross terms) - (k_r/J) rates + M_d / J, S = I, no motor lag
 (omega follows the command at once), no gyroscopic or counter moment. The translational part
 uses the exact thrust direction, as the paper's U_x, U_y, U_z do.
+
+Both bound the rotation rates (body rates, or the paper model's Euler rates) at
+:data:`RATE_MAX_RAD_S` after each step: the models' linear rotational damping is far too weak
+for a tumbling airframe, and beyond this the integrators leave their stable range (a 10 N m
+disturbance moment spun the full model past 2000 rad/s and blew its position up to 1e74 m);
+normal flight stays two orders of magnitude below it (docs/model.md, "Defaults for what the
+paper leaves out").
 """
 
 from __future__ import annotations
@@ -32,6 +39,16 @@ from mavhexa.frames import (body_rates_from_euler, euler_from_quat, euler_rates_
 from mavhexa.model.integrate import INTEGRATORS
 from mavhexa.model.rotors import HEXA_PLUS, Motor
 from mavhexa.params import Airframe, Rotor
+
+RATE_MAX_RAD_S = 100.0  # rotation rates are bounded here (about 16 rev/s)
+
+
+def bound_rates(x: list[float], i: int) -> None:
+    """Scale the rate vector x[i:i+3] down to RATE_MAX_RAD_S if it is longer (in place)."""
+    r2 = x[i] * x[i] + x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2]
+    if r2 > RATE_MAX_RAD_S * RATE_MAX_RAD_S:
+        s = RATE_MAX_RAD_S / math.sqrt(r2)
+        x[i], x[i + 1], x[i + 2] = x[i] * s, x[i + 1] * s, x[i + 2] * s
 
 POS, VEL, ATT = slice(0, 3), slice(3, 6), 6
 
@@ -82,8 +99,10 @@ class _Plant(ABC):
                 a.gravity_m_s2 - tm * c33 - kdm * (x[5] - wind[2]) + force[2] * inv_m)
 
     def clip_command(self, omega_cmd) -> list[float]:
+        """The speeds the motors can turn at: [omega_min, omega_max], or 0 for a motor that is
+        stopped (commanded 0: disarmed, or failed)."""
         lo, hi = self._w_lo, self._w_hi
-        return [lo if w < lo else hi if w > hi else w for w in omega_cmd]
+        return [0.0 if w <= 0.0 else lo if w < lo else hi if w > hi else w for w in omega_cmd]
 
     def step(self, x: list[float], omega_cmd, env, dt_s: float, integrator: str = "rk4"
              ) -> tuple[list[float], bool]:
@@ -164,6 +183,7 @@ class FullPlant(_Plant):
     def _post_step(self, x, cmd) -> None:
         n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
         x[6:10] = [x[6] / n, x[7] / n, x[8] / n, x[9] / n]
+        bound_rates(x, 10)
 
     def _rest_attitude(self, yaw: float) -> list[float]:
         return [*quat_from_euler(0.0, 0.0, yaw), 0.0, 0.0, 0.0]
@@ -205,6 +225,7 @@ class PaperPlant(_Plant):
         return f
 
     def _post_step(self, x, cmd) -> None:
+        bound_rates(x, 9)
         x[12:] = cmd  # no motor lag in the paper's model
 
     def _rest_attitude(self, yaw: float) -> list[float]:

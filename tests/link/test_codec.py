@@ -90,3 +90,19 @@ def test_mutated_frames_never_raise(pos, value):
     if pos < len(good):
         good[pos] = value
     c.decode(bytes(good))
+
+
+def test_values_beyond_their_wire_types_are_sent_saturated():
+    """A diverged state (vz beyond int16 cm/s, a current beyond int16 cA, a rate beyond float32)
+    still reaches the GCS, clipped, instead of making the message unsendable."""
+    from pymavlink.dialects.v20 import ardupilotmega as m
+    codec = PeerCodec(1)
+    rx = m.MAVLink(None, 255, 190)
+    gpi = m.MAVLink_global_position_int_message(1, 0, 0, 0, 0, 0, 0, -47500, 0)
+    status = m.MAVLink_sys_status_message(0, 0, 0, 0, 16000, 1_000_000, 50, 0, 0, 0, 0, 0, 0)
+    att = m.MAVLink_attitude_message(1, 0.0, 0.0, 0.0, 2e39, -2e39, float("nan"))
+    got = [rx.parse_buffer(codec.encode(msg))[0] for msg in (gpi, status, att)]
+    assert got[0].vz == -32768 and got[1].current_battery == 32767
+    assert got[2].rollspeed == float("inf") and got[2].pitchspeed == float("-inf")
+    assert codec.stats.saturated == 3 and codec.stats.unsendable == 0
+    assert gpi.vz == -47500  # the original is untouched

@@ -235,7 +235,7 @@ def test_a_trusted_codec_passes_unsigned_frames_and_still_checks_signed_ones():
 def test_a_message_that_cannot_be_packed_is_not_sent_and_reported():
     faults = []
     codec = PeerCodec(1, on_fault=lambda where, exc: faults.append((where, type(exc).__name__)))
-    bad = mavlink.MAVLink_heartbeat_message(2, 3, 2**40, 0, 0, 3)  # custom_mode is a uint32
+    bad = mavlink.MAVLink_heartbeat_message(2, 3, "x", 0, 0, 3)  # a value no saturation fixes
     assert codec.encode(bad) is None and codec.stats.unsendable == 1
     assert faults == [("sending HEARTBEAT", "error")]
     assert codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 0, 3)) is not None

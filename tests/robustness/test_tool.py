@@ -31,6 +31,8 @@ def test_ci_size_report_has_every_figure_and_no_crash():
                for step in flood["steps"])
     assert {"flood_rate_held_per_s", "flood_late_tick_fraction", "flood_ack_p99_ms"} <= set(s)
     assert report["load"]["many_links"]["links"] == 20
+    assert s["hostile_scenarios"] == report["hostile"]["scenarios"] == 9
+    assert s["hostile_failures"] == [], {n: report["hostile"][n]["problems"] for n in s["hostile_failures"]}
     assert s["ok"] and proc.returncode == 0
 
 
