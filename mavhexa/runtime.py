@@ -111,6 +111,7 @@ class Runtime:
         self.speedup = speedup
         self._clock, self._epoch = clock, epoch
         self._epoch_us = int(epoch() * 1e6)
+        self._run_s = 0.0  # simulation time run, for the tlog (never goes back at a reset or reboot)
         self.codecs: dict[Peer, PeerCodec] = {}
         # a sender that is not a peer yet is decoded by its link's stranger codec
         self._strangers = [self._codec(i, False) for i in range(len(links))]
@@ -199,6 +200,7 @@ class Runtime:
         except Exception as exc:  # noqa: BLE001 - the loop must not stop
             self.ap.fault("in the flight core", exc)
             return
+        self._run_s += self.dt_s
         self._send(out)
 
     def _wake(self, loop: asyncio.AbstractEventLoop) -> None:
@@ -333,8 +335,9 @@ class Runtime:
                     self.tlog.write(self._stamp_us(), frame)
 
     def _stamp_us(self) -> int:
-        """tlog time: the wall clock at the start plus simulation time."""
-        return self._epoch_us + int(self.ap.time_s * 1e6)
+        """tlog time: the wall clock at the start plus the simulation time run (a reset or a
+        reboot restarts the vehicle's clock, not the log's)."""
+        return self._epoch_us + int(self._run_s * 1e6)
 
     def codec_stats(self) -> list[CodecStats]:
         return [c.stats for c in (*self.codecs.values(), *self._strangers)]

@@ -172,6 +172,7 @@ class Autopilot:
         if self._rebooting_s > 0.0:
             self._rebooting_s -= dt_s
             if self._rebooting_s <= 1e-9:
+                self._rebooting_s = 0.0
                 self._restart("Rebooted: parameters loaded from storage", self.stored_tree)
             return []
         self._phase = (self._phase + 1) % self._every

@@ -176,7 +176,8 @@ COMMANDS: dict[int, tuple[bool, tuple[Any, Any, Any, Any]]] = {
                                         (math.isfinite, "speed must be finite"), None, None)),
     M.MAV_CMD_CONDITION_YAW: (False, ((_angle, "angle must be 0..360 deg"), None,
                                       (_one_of(-1, 0, 1), "direction must be -1, 0 or 1"),
-                                      (_one_of(0, 1), "relative must be 0 or 1"))),
+                                      (math.isfinite, "relative must be finite (0 absolute, else relative)"))),
+    M.MAV_CMD_CONDITION_CHANGE_ALT: (True, ((_finite_or_nan, "climb rate must be finite"), None, None, None)),
     M.MAV_CMD_CONDITION_DELAY: (False, ((_nonneg, "delay must be >= 0 s"), None, None, None)),
     M.MAV_CMD_DO_SET_ROI: (True, ((_one_of(0, M.MAV_ROI_LOCATION), "ROI mode must be 0 or 3 (location)"),
                                   None, None, None)),
@@ -640,22 +641,22 @@ class MissionRunner:
 # --------------------------------------------------------------------------- what each item does
 
 
-def _start_goto(modes: ModeMachine, run: _Run, target: Vec3, hold_s: float, radius_m: float,
-                yaw_rad: float) -> None:
+def _start_goto(modes: ModeMachine, run: _Run, target: Vec3, hold_s: float, radius_m: float) -> None:
+    """Fly there, the nose as WP_YAW_BEHAVIOR says (ArduCopter: a waypoint has no heading)."""
     run.target, run.hold_s, run.radius_m = target, hold_s, radius_m
-    modes.fly_to(target, yaw_rad)
+    modes.fly_to(target)
 
 
 def _start_waypoint(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
-    """param1 hold (s), param2 acceptance radius (m, 0: WP_RADIUS_M), param4 yaw (deg, NaN keeps)."""
+    """param1 hold (s), param2 acceptance radius (m, 0: WP_RADIUS_M); param4 (yaw) is ignored,
+    as ArduCopter ignores it: WP_YAW_BEHAVIOR, CONDITION_YAW and DO_SET_ROI set the heading."""
     it = run.item
-    yaw = modes.target.yaw if math.isnan(it.p4) else math.radians(it.p4)
-    _start_goto(modes, run, runner.target_of(modes, it), it.p1, it.p2 or WP_RADIUS_M, yaw)
+    _start_goto(modes, run, runner.target_of(modes, it), it.p1, it.p2 or WP_RADIUS_M)
 
 
 def _start_loiter_time(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
     """param1 time (s) at the position."""
-    _start_goto(modes, run, runner.target_of(modes, run.item), run.item.p1, WP_RADIUS_M, modes.target.yaw)
+    _start_goto(modes, run, runner.target_of(modes, run.item), run.item.p1, WP_RADIUS_M)
 
 
 def _verify_arrival(modes: ModeMachine, run: _Run, dt_s: float) -> bool:
@@ -684,7 +685,7 @@ def _start_land(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
         modes.start_landing()
         return
     n, e, _ = runner.target_of(modes, it)
-    _start_goto(modes, run, (n, e, modes.target.pos[2]), 0.0, WP_RADIUS_M, modes.target.yaw)
+    _start_goto(modes, run, (n, e, modes.target.pos[2]), 0.0, WP_RADIUS_M)
 
 
 def _verify_land(modes: ModeMachine, run: _Run, dt_s: float) -> bool:
@@ -725,6 +726,17 @@ def _verify_delay(modes: ModeMachine, run: _Run, dt_s: float) -> bool:
     return run.timer_s >= run.item.p1 - 1e-9
 
 
+def _start_change_alt(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
+    """Climb or descend to the item's altitude where the vehicle is held (param1, the climb
+    rate, is not used: GDN_SPD_UP and GDN_SPD_DN apply)."""
+    run.target = runner.target_of(modes, replace(run.item, x=0, y=0))
+    modes.change_altitude(run.target[2])
+
+
+def _verify_altitude(modes: ModeMachine, run: _Run, dt_s: float) -> bool:
+    return run.target is not None and abs(modes.pos_ned_m[2] - run.target[2]) <= TAKEOFF_DONE_M
+
+
 def _start_roi(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
     """Point the nose at the item's location from now on (latitude and longitude 0: no ROI)."""
     it = run.item
@@ -757,6 +769,7 @@ ACTIONS = {
     M.MAV_CMD_DO_CHANGE_SPEED: (_start_change_speed, _done),
     M.MAV_CMD_CONDITION_YAW: (_start_condition_yaw, _verify_condition_yaw),
     M.MAV_CMD_CONDITION_DELAY: (_nothing, _verify_delay),
+    M.MAV_CMD_CONDITION_CHANGE_ALT: (_start_change_alt, _verify_altitude),
     M.MAV_CMD_DO_SET_ROI: (_start_roi, _done),
     M.MAV_CMD_DO_SET_ROI_LOCATION: (_start_roi, _done),
     M.MAV_CMD_DO_SET_ROI_NONE: (_start_roi, _done),

@@ -21,9 +21,12 @@ Modes (ArduCopter numbers):
   :meth:`~ModeMachine.fly_to`, :meth:`~ModeMachine.face`, :meth:`~ModeMachine.start_landing`
   and :meth:`~ModeMachine.start_rtl`; without a navigator AUTO is refused.
 
-A region of interest (:meth:`ModeMachine.set_roi`, from DO_SET_ROI*) points the nose at a
-place while flying in GUIDED and AUTO, as ArduCopter's auto-yaw does; an explicit heading
-(a yaw target, CONDITION_YAW) or a mode change ends it.
+The heading, as ArduCopter's auto-yaw: a region of interest (:meth:`ModeMachine.set_roi`,
+from DO_SET_ROI*) points the nose at a place while flying in GUIDED and AUTO; otherwise a
+position target without a heading (a GUIDED go-to, an AUTO waypoint) turns the nose as
+WP_YAW_BEHAVIOR says: 0 never, 1 towards the target (RTL's return too), 2 towards the target
+except in RTL (the default, as ArduCopter), 3 along the ground course. An explicit heading (a
+yaw target, CONDITION_YAW) or a mode change ends either.
 """
 
 from __future__ import annotations
@@ -57,6 +60,9 @@ RTL_CLIMB_DONE_M = 0.2   # RTL turns for home within this of its altitude
 STICK_DEADBAND = 0.05
 ALT_HOLD_COAST = 0.9     # ALT_HOLD, sticks centred: the target velocity is this much of the vehicle's
 ROI_NEAR_M = 1.0         # closer than this (horizontally) to the ROI, the heading is kept
+LOOK_NEAR_M = 2.0        # closer than this to the target, WP_YAW_BEHAVIOR keeps the heading
+COURSE_MIN_M_S = 1.0     # WP_YAW_BEHAVIOR 3 turns along the course only above this ground speed
+YAW_NEVER, YAW_TARGET, YAW_TARGET_NOT_RTL, YAW_COURSE = 0, 1, 2, 3  # WP_YAW_BEHAVIOR
 
 
 class Mode(IntEnum):
@@ -105,8 +111,11 @@ class NavParams(Params):
     arming_check: int = spec(1, 0, 0x7FFFFFFF, doc="0 skips the pre-arm checks")
     max_dist_m: float = spec(10000.0, 1.0, 1e6, unit="m",
                              doc="guided targets farther than this from home are refused")
-    stick_timeout_s: float = spec(1.0, 0.1, 10.0, unit="s",
-                                  doc="sticks centre after this long without MANUAL_CONTROL/RC override")
+    stick_timeout_s: float = spec(3.0, 0.1, 120.0, unit="s",
+                                  doc="sticks and RC overrides lapse after this long without a repeat")
+    wp_yaw_behavior: int = spec(YAW_TARGET_NOT_RTL, 0, 3,
+                                doc="heading on a go-to or waypoint without one: 0 keep, 1 face the "
+                                    "target, 2 face it except in RTL, 3 along the course")
 
 
 class Target:
@@ -196,6 +205,7 @@ class ModeMachine:
         self.rtl_ceiling_m = math.inf
         self.target = Target(home_ned_m, yaw_rad)
         self.roi_ned_m: Vec3 | None = None  # where the nose points in GUIDED and AUTO
+        self.face_target = False  # a position target without a heading: WP_YAW_BEHAVIOR decides
         self.auto: Navigator | None = None  # AUTO's mission runner, set by the autopilot
         self._ground_s = 0.0   # time on the ground with a ground target, while flying
         self._idle_s = 0.0     # time armed and idle on the ground
@@ -258,6 +268,7 @@ class ModeMachine:
         self.armed, self.flying, self.takeoff_active = True, False, False
         self._idle_s = 0.0
         self.target.hold(self._pos, self._yaw)
+        self.face_target = False
         self.notify(mavlink.MAV_SEVERITY_INFO, "Arming motors")
         return mavlink.MAV_RESULT_ACCEPTED, ""
 
@@ -314,7 +325,9 @@ class ModeMachine:
         if req.pos_ned_m[2] is not None or req.vel_ned_m_s[2] is not None:
             self.takeoff_active = False  # a new altitude target supersedes the takeoff
         if req.yaw_rad is not None or req.yaw_rate_rad_s is not None:
-            self.roi_ned_m = None  # an explicit heading ends the ROI
+            self.roi_ned_m, self.face_target = None, False  # an explicit heading ends both
+        elif req.pos_ned_m[0] is not None or req.pos_ned_m[1] is not None:
+            self.face_target = True
         if req.yaw_rad is not None:
             t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(req.yaw_rad), req.yaw_rate_rad_s or 0.0, False
         elif req.yaw_rate_rad_s is not None:
@@ -329,6 +342,7 @@ class ModeMachine:
     def hold_here(self) -> None:
         """Stop (at the guidance's deceleration limits) and hold there (a refused GUIDED mask)."""
         g = self.config.guidance
+        self.face_target = False
         self.target.hold(stopping_point(self._pos, self._vel, g.accel_xy_max_m_s2, g.accel_z_max_m_s2),
                          self._yaw)
 
@@ -356,14 +370,22 @@ class ModeMachine:
             self.target.stop_carrots()
             self.target.pos[2] = z_ned_m
 
-    def fly_to(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
-        """Fly to a position (NED, m) and heading (rad) and hold there."""
+    def change_altitude(self, z_ned_m: float) -> None:
+        """Climb or descend to ``z_ned_m`` (NED, m), horizontally where the target is."""
         self.rtl_stage = ""
-        self.target.hold(pos_ned_m, wrap_pi(yaw_rad))
+        self.target.stop_carrots()
+        self.target.pos[2] = z_ned_m
+
+    def fly_to(self, pos_ned_m: Vec3, yaw_rad: float | None = None) -> None:
+        """Fly to a position (NED, m) and hold there, at heading ``yaw_rad`` (rad), or None: as
+        WP_YAW_BEHAVIOR says."""
+        self.rtl_stage = ""
+        self.face_target = yaw_rad is None
+        self.target.hold(pos_ned_m, self.target.yaw if yaw_rad is None else wrap_pi(yaw_rad))
 
     def face(self, yaw_rad: float) -> None:
-        """Turn to a heading (rad) where the vehicle is held (it ends an ROI)."""
-        self.roi_ned_m = None
+        """Turn to a heading (rad) where the vehicle is held (it ends an ROI and WP_YAW_BEHAVIOR)."""
+        self.roi_ned_m, self.face_target = None, False
         t = self.target
         t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(yaw_rad), 0.0, False
 
@@ -404,18 +426,37 @@ class ModeMachine:
         self._idle_s = 0.0
         t = self.target
         if self.roi_ned_m is not None and self.mode in ROI_MODES:
-            self._face_roi(pos_ned_m)
+            self._look_at(pos_ned_m, self.roi_ned_m, ROI_NEAR_M)
+        else:
+            self._auto_yaw(pos_ned_m)
         t.advance(dt_s, pos_ned_m, yaw_rad)
         if self.takeoff_active and abs(pos_ned_m[2] - t.pos[2]) < TAKEOFF_DONE_M:
             self.takeoff_active = False
             self.notify(mavlink.MAV_SEVERITY_INFO, "Takeoff complete")
         return t.setpoint()
 
-    def _face_roi(self, pos_ned_m: Vec3) -> None:
-        dn, de = self.roi_ned_m[0] - pos_ned_m[0], self.roi_ned_m[1] - pos_ned_m[1]
-        if math.hypot(dn, de) > ROI_NEAR_M:
+    def _look_at(self, pos_ned_m: Vec3, point_ned_m, near_m: float) -> None:
+        """Point the nose at ``point_ned_m`` unless it is within ``near_m`` horizontally."""
+        dn, de = point_ned_m[0] - pos_ned_m[0], point_ned_m[1] - pos_ned_m[1]
+        if math.hypot(dn, de) > near_m:
             t = self.target
             t.yaw, t.yaw_rate, t.yaw_carrot = math.atan2(de, dn), 0.0, False
+
+    def _auto_yaw(self, pos_ned_m: Vec3) -> None:
+        """WP_YAW_BEHAVIOR for a target without a heading (GUIDED, AUTO, RTL's return)."""
+        behavior = self.nav.wp_yaw_behavior
+        rtl = self.rtl_stage == "return"
+        if behavior == YAW_NEVER or not (rtl or (self.face_target and self.mode in ROI_MODES)):
+            return
+        if rtl and behavior == YAW_TARGET_NOT_RTL:
+            return
+        if behavior == YAW_COURSE:
+            vn, ve = self._vel[0], self._vel[1]
+            if math.hypot(vn, ve) > COURSE_MIN_M_S:
+                t = self.target
+                t.yaw, t.yaw_rate, t.yaw_carrot = math.atan2(ve, vn), 0.0, False
+            return
+        self._look_at(pos_ned_m, self.target.pos, LOOK_NEAR_M)
 
     def _detect_landing(self, dt_s: float) -> None:
         if self._on_ground and not self.takeoff_active and self.target.pos[2] > -NEAR_GROUND_M:
@@ -437,7 +478,7 @@ class ModeMachine:
         g = self.config.guidance
         leaving_auto = self.mode == Mode.AUTO
         self.mode, self.rtl_stage, self.takeoff_active = mode, "", False
-        self.roi_ned_m = None  # as ArduCopter: a new mode starts with its default heading
+        self.roi_ned_m, self.face_target = None, False  # as ArduCopter: the mode's default heading
         if leaving_auto and self.auto is not None:
             self.auto.exit(self)
         pos, yaw = self._pos, self._yaw

@@ -325,7 +325,7 @@ def test_reboot_goes_silent_then_starts_afresh_with_the_stored_parameters(gcs):
     assert silent == [] and gcs.send(gcs.tx.command_long_encode(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)) == []
     after = gcs.run(1.0)
     assert any(m.get_type() == "HEARTBEAT" for m in after)
-    assert "Rebooted: parameters loaded from storage" in gcs.texts()
+    assert gcs.texts().count("Rebooted: parameters loaded from storage") == 1
     assert ap.time_s < 1.5 and not ap.modes.armed and ap.position_ned_m()[2] == pytest.approx(0.0, abs=0.05)
     s = ap.tree.settings
     assert s.nav.rtl_alt_m == 25.0  # a PARAM_SET is stored

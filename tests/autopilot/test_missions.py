@@ -38,8 +38,8 @@ def home(ap):
 
 
 def standard_mission(ap):
-    """Takeoff 10 m; waypoint (20, 0) hold 3 s yaw 90; waypoint (20, 15) at 12 m; loiter 4 s at
-    (0, 15); land."""
+    """Takeoff 10 m; waypoint (20, 0) hold 3 s (its yaw 90 is ignored, as ArduCopter does);
+    waypoint (20, 15) at 12 m; loiter 4 s at (0, 15); land."""
     return [home(ap), item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=10.0),
             item(ap, 2, M.MAV_CMD_NAV_WAYPOINT, (3, 0, 0, 90), (20, 0), 10.0),
             item(ap, 3, M.MAV_CMD_NAV_WAYPOINT, (0, 1, 0, NAN), (20, 15), 12.0),
@@ -423,7 +423,9 @@ def test_a_mission_flown_in_auto(ap, gcs):
     assert [seq for _, seq, _, _ in log] == [1, 2, 3, 4, 5]
     (t1, _, p1, _), (t2, _, p2, y2), (t3, _, p3, _), (t4, _, p4, _), (t5, _, p5, _) = log
     assert -p1[2] >= 9.5
-    assert math.dist(p2, (20, 0, -10)) < 0.3 and abs(wrap_pi(y2 - math.pi / 2)) < math.radians(3)
+    # waypoint 2's param4 (90) is ignored, as ArduCopter does: WP_YAW_BEHAVIOR 2 faces the
+    # leg's direction, north from the takeoff
+    assert math.dist(p2, (20, 0, -10)) < 0.3 and abs(wrap_pi(y2)) < math.radians(3)
     assert math.dist(p3, (20, 15, -12)) <= 1.0  # its acceptance radius, no hold
     assert math.dist(p4, (0, 15, -12)) < 0.3
     assert abs(p5[2]) < 0.1 and math.dist(p5[:2], (0, 15)) < 0.5
@@ -660,3 +662,40 @@ def test_roi_items_point_the_nose_for_the_rest_of_the_mission(ap, gcs):
     bearing = math.atan2(40.0 - at_wp[1], 0.0 - at_wp[0])  # from (20, 0) to (0, 40)
     assert abs(wrap_pi(yaw_wp - bearing)) < math.radians(3)
     assert ap.modes.roi_ned_m is None and abs(wrap_pi(ap.yaw_rad() - math.pi)) < math.radians(3)
+
+
+@pytest.mark.parametrize("behavior,expect", [(0, 0.0), (1, "leg"), (2, "leg"), (3, "leg")])
+def test_wp_yaw_behavior_turns_the_nose_along_the_legs(ap, gcs, behavior, expect):
+    gcs.set_params(WP_YAW_BEHAVIOR=behavior)
+    items = [home(ap), item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=8.0),
+             item(ap, 2, M.MAV_CMD_NAV_WAYPOINT, (1, 0, 0, 0), (0.0, 25.0), 8.0),   # east
+             item(ap, 3, M.MAV_CMD_NAV_WAYPOINT, (1, 0, 0, 0), (-25.0, 25.0), 8.0)]  # then south
+    start_mission(gcs, items)
+    log, _ = reached_log(gcs, 60.0, until=lambda a: a.missions.runner.state == M.MISSION_STATE_COMPLETE)
+    yaws = {seq: y for _, seq, _, y in log}
+    if expect == "leg":
+        assert abs(wrap_pi(yaws[2] - math.pi / 2)) < math.radians(3)
+        assert abs(wrap_pi(yaws[3] - math.pi)) < math.radians(3)
+    else:
+        assert abs(wrap_pi(yaws[2])) < math.radians(1) and abs(wrap_pi(yaws[3])) < math.radians(1)
+
+
+def test_a_guided_goto_faces_its_target_and_rtl_keeps_the_heading(ap, gcs):
+    gcs.guided_takeoff(5.0)
+    [ack] = guided_item(gcs, 2, (0.0, -30.0), 5.0)  # west, as DroneKit's simple_goto
+    assert ack.type == M.MAV_MISSION_ACCEPTED
+    gcs.run(15.0)
+    assert abs(wrap_pi(ap.yaw_rad() + math.pi / 2)) < math.radians(3)
+    assert gcs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == 0
+    gcs.run(15.0, until=lambda a: a.modes.rtl_stage == "land")
+    assert abs(wrap_pi(ap.yaw_rad() + math.pi / 2)) < math.radians(3)  # 2: not in RTL
+
+
+def test_condition_change_alt_and_a_relative_yaw_of_3_as_in_dronekits_mpmission(ap, gcs):
+    items = [home(ap), item(ap, 1, M.MAV_CMD_NAV_TAKEOFF, alt=6.0),
+             item(ap, 2, M.MAV_CMD_CONDITION_CHANGE_ALT, (2, 0, 0, 0), None, 14.0),
+             item(ap, 3, M.MAV_CMD_CONDITION_YAW, (90, 0, 1, 3))]  # param4 3: relative, as ArduPilot reads it
+    start_mission(gcs, items)
+    log, _ = reached_log(gcs, 40.0, until=lambda a: a.missions.runner.state == M.MISSION_STATE_COMPLETE)
+    assert [seq for _, seq, _, _ in log] == [1, 2, 3]
+    assert abs(-ap.position_ned_m()[2] - 14.0) < 0.6 and abs(wrap_pi(ap.yaw_rad() - math.pi / 2)) < math.radians(3)

@@ -195,8 +195,8 @@ def test_rc_channels_show_overrides_until_they_lapse(gcs):
                                                 65535, 65534, 0, 0, 0, 0, 0, 0, 0, 0, 0))
     rc = [m for m in gcs.run(0.3) if m.get_type() == "RC_CHANNELS"][-1]
     assert (rc.chan1_raw, rc.chan2_raw, rc.chan9_raw) == (1500, 1400, 1500)  # released, kept, released
-    rc = [m for m in gcs.run(1.5) if m.get_type() == "RC_CHANNELS"][-1]
-    assert rc.chan2_raw == 1500 and rc.chan5_raw == 1500  # RC_OVERRIDE_TIME passed
+    rc = [m for m in gcs.run(3.0) if m.get_type() == "RC_CHANNELS"][-1]
+    assert rc.chan2_raw == 1500 and rc.chan5_raw == 1500  # RC_OVERRIDE_TIME (3 s) passed
     gcs.send(gcs.tx.manual_control_encode(1, 1000, -500, 1000, 250, 0))  # as ArduPilot maps it
     rc = [m for m in gcs.run(0.5) if m.get_type() == "RC_CHANNELS"][-1]
     assert (rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw) == (1250, 1000, 2000, 1625)

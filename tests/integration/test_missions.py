@@ -103,9 +103,9 @@ def test_an_unanswered_upload_is_re_requested_then_cancelled(vp):
 
 
 def test_pymavlink_flies_a_mission_in_auto(vp):
-    """Takeoff 10 m, waypoint (20, 0) hold 2 s yaw 90, waypoint (20, 15) at 12 m hold 1 s yaw 180
-    within 1 m, loiter 3 s at (0, 15), land: MISSION_ITEM_REACHED for each, where it should be,
-    disarmed."""
+    """Takeoff 10 m, waypoint (20, 0) hold 2 s, waypoint (20, 15) at 12 m hold 1 s within 1 m,
+    loiter 3 s at (0, 15), land: MISSION_ITEM_REACHED for each, where it should be, facing
+    along each leg (the waypoints' yaw, 90 and 180, is ignored, as ArduCopter does), disarmed."""
     conn = vp.conn
     items = (item_int(1, REL, M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN), 0, 0, 10),
              item_int(2, REL, M.MAV_CMD_NAV_WAYPOINT, (2, 0, 0, 90), *latlon(20, 0), 10),
@@ -142,8 +142,8 @@ def test_pymavlink_flies_a_mission_in_auto(vp):
     # 1 m for 1 s); after 2 and 3 s holds the vehicle has settled; LAND: on the ground there
     for seq, (n, e, d), tol in ((2, (20, 0, -10), 0.3), (3, (20, 15, -12), 1.0), (4, (0, 15, -12), 0.3)):
         assert math.dist(reached[seq][:3], (n, e, d)) < tol, (seq, reached[seq])
-    assert abs(reached[2][3] - math.pi / 2) < math.radians(3)
-    assert abs(abs(reached[3][3]) - math.pi) < math.radians(3)
+    assert abs(reached[2][3]) < math.radians(3)               # north, along the first leg
+    assert abs(reached[3][3] - math.pi / 2) < math.radians(3)  # east, along the second
     assert -reached[1][2] > 9.4 and abs(reached[5][2]) < 0.2 and math.dist(reached[5][:2], (0, 15)) < 0.5
     flight_s = reached[5][4]
     print(f"\nmission flight: {flight_s:.1f} s simulated in {wall_s:.1f} s wall at speed-up {SPEEDUP}; "
