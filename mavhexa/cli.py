@@ -42,8 +42,10 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mavhexa", description="A simulated hexacopter that speaks MAVLink.")
     p.add_argument("--link", action="append", metavar="URL",
-                   help="udpout:HOST:PORT or udpin:HOST:PORT; repeatable; replaces the defaults "
-                        f"(udpout:127.0.0.1:{GCS_PORT} and udpout:127.0.0.1:{API_PORT})")
+                   help="udpout:HOST:PORT or udpin:HOST:PORT, optionally ,trusted (the operator's "
+                        "own link: it may set up signing and is obeyed unsigned); repeatable; "
+                        f"replaces the defaults (udpout:127.0.0.1:{GCS_PORT} and "
+                        f"udpout:127.0.0.1:{API_PORT})")
     p.add_argument("--speedup", default="1", metavar="X|max",
                    help="X > 0 times real time, or max (as fast as the CPU allows)")
     p.add_argument("--rate", type=float, metavar="HZ", help="control and physics rate (default 400)")

@@ -73,4 +73,5 @@ def mavhexa_sim(request: pytest.FixtureRequest):
     from mavhexa.testing.lockstep import LockstepSim
 
     opts = _options(request)
-    return LockstepSim(config=opts.get("config"), params=opts.get("params"), seed=opts.get("seed", 0))
+    return LockstepSim(config=opts.get("config"), params=opts.get("params"), seed=opts.get("seed", 0),
+                       trusted=opts.get("trusted", False))

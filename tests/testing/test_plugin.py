@@ -61,3 +61,10 @@ def test_wait_timeout_is_in_vehicle_time(mavhexa_sim):
     with pytest.raises(TimeoutError, match="3 s of vehicle time"):
         wait_message(mavhexa_sim, "COMMAND_ACK", timeout_s=3.0)
     assert mavhexa_sim.time_s == pytest.approx(3.0, abs=0.1)
+
+
+@pytest.mark.mavhexa(trusted=True)
+def test_a_trusted_lockstep_link_may_set_up_signing(mavhexa_sim):
+    mavhexa_sim.mav.setup_signing_send(1, 1, list(range(1, 33)), 1000)
+    text = mavhexa_sim.recv_match(type="STATUSTEXT", blocking=True, timeout=1.0)
+    assert text.text == "Signing key set" and mavhexa_sim.autopilot.signing.active
