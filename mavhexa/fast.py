@@ -477,6 +477,39 @@ def _shaper_update(sh, k5, target, dt, rate_ff, angular):
 
 
 @njit
+def _limit_2d(x, y, limit):
+    """guidance.limit_2d."""
+    n = math.sqrt(x * x + y * y)
+    if n > limit:
+        s = limit / n
+        return x * s, y * s
+    return x, y
+
+
+@njit
+def _shaper_xy(sh, k5, tn, te, dt, ff_n, ff_e):
+    """guidance.shape_xy of ``sh`` = (north value, rate, acc, east value, rate, acc), k5 the
+    north shaper's (k, rate lo, hi, accel max, linear)."""
+    k, speed_max, accel_max, linear = k5[0], k5[2], k5[3], k5[4]
+    en, ee = tn - sh[0], te - sh[3]
+    dist = math.sqrt(en * en + ee * ee)
+    if dist <= linear:
+        speed = k * dist
+    else:
+        speed = math.sqrt(2.0 * accel_max * (dist - 0.5 * linear))
+    rn, re = 0.0, 0.0
+    if dist > 0.0:
+        rn, re = speed * (en / dist), speed * (ee / dist)
+    rn, re = _limit_2d(rn + ff_n, re + ff_e, speed_max)
+    dn, de = _limit_2d(rn - sh[1], re - sh[4], accel_max * dt)
+    for j, d in ((0, dn), (3, de)):
+        acc = d / dt
+        sh[j] += (sh[j + 1] + 0.5 * acc * dt) * dt
+        sh[j + 1] += acc * dt
+        sh[j + 2] = acc
+
+
+@njit
 def _filter_update(f, w, w2, target, dt):
     """AttitudeFilter.update of ``f`` = (value, rate, acc), natural frequency w (w2 = w ** 2)."""
     e = math.exp(-w * dt)
@@ -673,7 +706,10 @@ def tick(st, c, dt, armed, finish, wn, we, wd, fn, fe, fd, mn, me, md):
             _hold_reference_here(st)
         st[F_ARMED] = 1.0 if armed else 0.0
         if armed:
-            for i in range(4):  # Vehicle._shape: x, y, z, yaw
+            # Vehicle._shape: north and east together, then z and yaw
+            _shaper_xy(st[S_SHAPER:S_SHAPER + 6], c[C_SHAPERS:C_SHAPERS + 5], st[S_SP], st[S_SP + 1],
+                       dt, st[S_SP + 4], st[S_SP + 5])
+            for i in range(2, 4):
                 _shaper_update(st[S_SHAPER + 3 * i:S_SHAPER + 3 * i + 3],
                                c[C_SHAPERS + 5 * i:C_SHAPERS + 5 * i + 5], st[S_SP + i], dt,
                                st[S_SP + 4 + i], i == 3)

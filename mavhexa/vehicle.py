@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 from mavhexa.control.base import ZERO3, Controller, ControlOutput, DisturbanceTruth
-from mavhexa.control.guidance import Reference, Shaper
+from mavhexa.control.guidance import Reference, Shaper, shape_xy
 from mavhexa.control.pid import PidController
 from mavhexa.control.smc import SlidingModeController
 from mavhexa.frames import dcm_from_quat, mat_t_vec
@@ -167,10 +167,8 @@ class Vehicle:
     def _shape(self, sp: Setpoint, dt_s: float) -> None:
         g = self.config.guidance
         sx, sy, sz = self._shapers
-        sx.update(sp.pos_ned_m[0], dt_s, -g.speed_xy_max_m_s, g.speed_xy_max_m_s,
-                  g.accel_xy_max_m_s2, sp.vel_ff_ned_m_s[0])
-        sy.update(sp.pos_ned_m[1], dt_s, -g.speed_xy_max_m_s, g.speed_xy_max_m_s,
-                  g.accel_xy_max_m_s2, sp.vel_ff_ned_m_s[1])
+        shape_xy(sx, sy, sp.pos_ned_m[0], sp.pos_ned_m[1], dt_s, g.speed_xy_max_m_s,
+                 g.accel_xy_max_m_s2, sp.vel_ff_ned_m_s[0], sp.vel_ff_ned_m_s[1])
         sz.update(sp.pos_ned_m[2], dt_s, -g.speed_up_max_m_s, g.speed_down_max_m_s,
                   g.accel_z_max_m_s2, sp.vel_ff_ned_m_s[2])
         self._yaw_shaper.update(sp.yaw_rad, dt_s, -g.yaw_rate_max_rad_s, g.yaw_rate_max_rad_s,

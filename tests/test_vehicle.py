@@ -108,3 +108,22 @@ def test_paper_configuration_flies_at_20_hz():
     fly(v, env, 20.0, Setpoint((0.0, 0.0, -10.0), 0.5))
     assert v.kin.pos_ned_m[2] == pytest.approx(-10.0, abs=0.1)
     assert v.kin.euler_rad[2] == pytest.approx(0.5, abs=0.05)
+
+
+@pytest.mark.parametrize("north,east", [(40.0, 40.0), (-30.0, 10.0), (0.0, -35.0)])
+def test_a_horizontal_move_is_flown_straight_at_the_speed_limit(calm, north, east):
+    """The north and east references move as one: along the line to the target, never faster
+    than GDN_SPD_XY (per axis limits would fly a diagonal √2 faster, on a dog-leg)."""
+    cfg = Config()
+    v = Vehicle(cfg, (0.0, 0.0, -10.0), hovering=True)
+    limit = cfg.guidance.speed_xy_max_m_s
+    sp = Setpoint((north, east, -10.0))
+    top, off_line = 0.0, 0.0
+    dist = math.hypot(north, east)
+    for _ in range(int(20.0 * cfg.sim.rate_hz)):
+        v.step(1.0 / cfg.sim.rate_hz, sp, calm)
+        r = v.signals().ref
+        top = max(top, math.hypot(r.vel_ned_m_s[0], r.vel_ned_m_s[1]))
+        off_line = max(off_line, abs(r.pos_ned_m[0] * east - r.pos_ned_m[1] * north) / dist)
+    assert limit * 0.99 < top <= limit * (1 + 1e-9) and off_line < 1e-9
+    assert math.dist(v.signals().kin.pos_ned_m, (north, east, -10.0)) < 0.05

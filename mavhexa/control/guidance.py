@@ -3,6 +3,10 @@
 - :class:`Shaper` turns a raw position or yaw set point into a smooth reference with its
   first two derivatives, within speed and acceleration limits (the command filter of
   correction 12 in docs/model.md), so no controller differentiates a raw step.
+  :func:`shape_xy` runs the north and east shapers as one horizontal shaper: the same law on
+  the distance, along the straight line to the target, its speed and acceleration limited as
+  vectors, as ArduPilot's position controller does (a diagonal is flown straight, at the speed
+  limit, not √2 faster on a dog-leg).
 - :class:`AttitudeFilter` is the critically damped second-order command filter for the
   roll and pitch set points that the outer loop produces; it gives the inner loop their rates
   and accelerations. It is discretised exactly, so it is stable at any step (0.05 s too).
@@ -65,6 +69,38 @@ class Shaper:
             self.value = wrap_pi(self.value)
         self.rate += acc * dt_s
         self.acc = acc
+
+
+def limit_2d(x: float, y: float, limit: float) -> tuple[float, float]:
+    """(x, y) scaled down to length ``limit`` if it is longer."""
+    n = math.sqrt(x * x + y * y)
+    if n > limit:
+        s = limit / n
+        return x * s, y * s
+    return x, y
+
+
+def shape_xy(sn: Shaper, se: Shaper, target_n: float, target_e: float, dt_s: float,
+             speed_max: float, accel_max: float, ff_n: float = 0.0, ff_e: float = 0.0) -> None:
+    """Advance the north and east shapers together towards (target_n, target_e) (m): the
+    square-root law of :class:`Shaper` on the distance, along the line to the target, plus
+    the rate feed-forward, within ``speed_max`` (m/s) and ``accel_max`` (m/s^2) as vectors.
+    ``sn.k`` is the gain."""
+    en, ee = target_n - sn.value, target_e - se.value
+    dist = math.sqrt(en * en + ee * ee)
+    k = sn.k
+    linear = accel_max / k ** 2
+    if dist <= linear:
+        speed = k * dist
+    else:
+        speed = math.sqrt(2.0 * accel_max * (dist - 0.5 * linear))
+    rn, re = (speed * (en / dist), speed * (ee / dist)) if dist > 0.0 else (0.0, 0.0)
+    rn, re = limit_2d(rn + ff_n, re + ff_e, speed_max)
+    dn, de = limit_2d(rn - sn.rate, re - se.rate, accel_max * dt_s)
+    for sh, acc in ((sn, dn / dt_s), (se, de / dt_s)):
+        sh.value += (sh.rate + 0.5 * acc * dt_s) * dt_s
+        sh.rate += acc * dt_s
+        sh.acc = acc
 
 
 class AttitudeFilter:
