@@ -43,7 +43,7 @@ from mavhexa.autopilot.rc import RcInput
 from mavhexa.autopilot.rejects import RejectLog
 from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, check_distance,
                                          global_request, local_request)
-from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View
+from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View, banner
 from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.link.signing import Signing, apply_setup_signing
 from mavhexa.model.environment import Environment
@@ -59,6 +59,10 @@ DEFAULT_HOME = (-35.363261, 149.165230, 584.0, 0.0)
 STATUSTEXT_LEN = 50
 FAULT_TRACES_KEPT = 16  # tracebacks of new fault causes kept for the shell to print
 REBOOT_S = 2.0          # simulation seconds of silence while the autopilot reboots
+#: messages a GCS sends that ask for nothing: not handled, and not worth a "not supported"
+QUIET_MESSAGES = frozenset(("SYSTEM_TIME", "RADIO_STATUS", "RADIO", "COMMAND_ACK", "STATUSTEXT",
+                            "PING", "ONBOARD_COMPUTER_STATUS", "GPS_RTCM_DATA"))
+UNSUPPORTED_TOLD_KEPT = 64  # message types told "not supported"; beyond, no more are told
 GUIDANCE_HZ = 100.0   # modes, battery and failsafes run at about this rate; physics every tick
 FTP_NAK, FTP_OPEN_RO = 129, 4
 FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
@@ -89,6 +93,8 @@ class Autopilot:
         self.fault_traces: list[str] = []  # tracebacks of new causes, for the shell to print
         self.storage_faults: dict[str, str] = {}  # file -> why it cannot be written (from the shell)
         self._trusted: set[Any] = set()  # peers on a link the operator trusts
+        self._banner_to: list[Any] = []  # peers (None: all) the next tick sends the banner to
+        self._unsupported_told: set[str] = set()  # message types told "not supported" once
         self.param_listeners: list[Callable[[str, float], None]] = []
         self.stored_tree = tree  # the parameter storage: what a reboot loads
         self._persist = persist  # the shell's: writes the storage to the --params file
@@ -132,9 +138,10 @@ class Autopilot:
     # ------------------------------------------------------------------ the runtime's calls
 
     def connect(self, peer: Any, trusted: bool = False) -> None:
-        """A new peer: it gets the default telemetry from now on. ``trusted``: it is on a link
-        the operator trusts (it may set up signing)."""
+        """A new peer: it gets the banner and the default telemetry from now on. ``trusted``:
+        it is on a link the operator trusts (it may set up signing)."""
         self.telemetry.add_peer(peer, self.time_s)
+        self._banner_to.append(peer)
         if trusted:
             self._trusted.add(peer)
 
@@ -156,7 +163,9 @@ class Autopilot:
             return []
         handler = _HANDLERS.get(msg.get_type())
         out: list[Out] | None = []
-        if handler is not None:
+        if handler is None:
+            self._not_supported(msg.get_type())
+        else:
             self.counters["handled"] += 1
             name = msg.get_type()
             self._cause = (name, getattr(msg, "command", None))
@@ -173,7 +182,7 @@ class Autopilot:
             self._rebooting_s -= dt_s
             if self._rebooting_s <= 1e-9:
                 self._rebooting_s = 0.0
-                self._restart("Rebooted: parameters loaded from storage", self.stored_tree)
+                self._restart("Rebooted: parameters loaded from storage", self.stored_tree, boot=True)
             return []
         self._phase = (self._phase + 1) % self._every
         if self._phase == 0:
@@ -196,7 +205,18 @@ class Autopilot:
                     out.extend((peer, m) for m in msgs)
         if self._events or self._pending:
             out.extend(self._drain())
+        if self._banner_to:
+            out.extend((peer, m) for peer in self._banner_to for m in self.banner_messages())
+            self._banner_to.clear()
         return out
+
+    def _not_supported(self, name: str) -> None:
+        """A message the vehicle does not handle: said once per type, never silence."""
+        if name in QUIET_MESSAGES or name in self._unsupported_told or name.startswith("UNKNOWN"):
+            return
+        if len(self._unsupported_told) < UNSUPPORTED_TOLD_KEPT:
+            self._unsupported_told.add(name)
+            self.notify(mavlink.MAV_SEVERITY_INFO, f"{name} is not supported by this vehicle")
 
     def _guarded(self, where: str, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(*args)``, or None if it raised: the one place where a failure is caught."""
@@ -296,6 +316,11 @@ class Autopilot:
                     state_healthy=fs.healthy(self.time_s))
 
     # ------------------------------------------------------------------ actions (commands use these)
+
+    def banner_messages(self) -> list[Any]:
+        """The banner as STATUSTEXTs (ArduPilot sends it at boot and on DO_SEND_BANNER)."""
+        return [mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, t.encode(), 0, 0)
+                for t in banner()]
 
     def notify(self, severity: int, text: str) -> None:
         """Queue a STATUSTEXT for every peer; while a message is handled, only if the
@@ -412,7 +437,7 @@ class Autopilot:
         self._rebooting_s = REBOOT_S
         self._last_setpoint = None
 
-    def _restart(self, text: str, tree: Tree) -> None:
+    def _restart(self, text: str, tree: Tree, boot: bool = False) -> None:
         env = tree.config.environment
         if env.disturbances:
             tree = replace(tree, config=replace(tree.config, environment=replace(env, disturbances=())))
@@ -422,6 +447,8 @@ class Autopilot:
         self._configure(self.tree, None)
         self.telemetry.restart(self.time_s)
         self.notify(mavlink.MAV_SEVERITY_NOTICE, text)
+        if boot:  # a reboot: the banner again, as at boot
+            self._banner_to.append(None)
 
     def gust(self, vector_ned_n, duration_s: float) -> None:
         """A 1 - cos force pulse (N, NED) from now (ConfigError if out of range)."""
@@ -607,6 +634,15 @@ class Autopilot:
         self.notify(mavlink.MAV_SEVERITY_NOTICE if done else mavlink.MAV_SEVERITY_WARNING, text)
         return []
 
+    def _on_log_request_list(self, msg: Any, peer: Any) -> list[Out]:
+        """The log protocol: the vehicle keeps no onboard logs (the tlog is the shell's), so
+        the list is empty, answered as ArduPilot answers it: one LOG_ENTRY with num_logs 0."""
+        return [(peer, mavlink.MAVLink_log_entry_message(0, 0, 0, 0, 0))]
+
+    def _on_log_request_data(self, msg: Any, peer: Any) -> list[Out]:
+        """No log has that id: a LOG_DATA of 0 bytes at the offset asked for (the end)."""
+        return [(peer, mavlink.MAVLink_log_data_message(msg.id, msg.ofs, 0, [0] * 90))]
+
     def _on_ftp(self, msg: Any, peer: Any) -> list[Out]:
         """MAVLink FTP is not implemented: NAK every request (MAVProxy then uses PARAM_*)."""
         req = bytes(msg.payload)
@@ -652,6 +688,10 @@ _HANDLERS: dict[str, Callable[[Autopilot, Any, Any], list[Out]]] = {
     "REQUEST_DATA_STREAM": Autopilot._on_request_data_stream,
     "TIMESYNC": Autopilot._on_timesync,
     "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
+    "LOG_REQUEST_LIST": Autopilot._on_log_request_list,
+    "LOG_REQUEST_DATA": Autopilot._on_log_request_data,
+    "LOG_ERASE": lambda ap, msg, peer: [],        # nothing to erase
+    "LOG_REQUEST_END": lambda ap, msg, peer: [],  # nothing under way
     "SETUP_SIGNING": Autopilot._on_setup_signing,
 }
 

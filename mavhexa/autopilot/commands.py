@@ -336,6 +336,12 @@ def request_message(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     return Reply(ACCEPTED, follow=msgs)
 
 
+@handles(mavlink.MAV_CMD_DO_SEND_BANNER)
+def send_banner(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    """The firmware and frame texts, to the sender (MAVProxy's and Mission Planner's request)."""
+    return Reply(ACCEPTED, follow=ap.banner_messages())
+
+
 @handles(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
 def request_autopilot_capabilities(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     return Reply(ACCEPTED, follow=ap.telemetry.encode(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, ap.view()))

@@ -69,6 +69,7 @@ LAT_MAX_E7, LON_MAX_E7 = 900_000_000, 1_800_000_000
 
 MISSION, FENCE, RALLY, ALL_TYPES = (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE,
                                     M.MAV_MISSION_TYPE_RALLY, M.MAV_MISSION_TYPE_ALL)
+_TYPE_NAMES = {FENCE: "Fence", RALLY: "Rally", ALL_TYPES: "Mission type ALL"}
 POSITION_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES
 ANY_FRAMES = POSITION_FRAMES | {M.MAV_FRAME_MISSION}  # for items without a position
 NAV_COMMANDS = frozenset((M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_TAKEOFF,
@@ -325,6 +326,9 @@ class Missions:
         src, kind = _source(msg), _mission_type(msg)
         if kind != MISSION:
             ok = msg.count == 0 and kind in (FENCE, RALLY)
+            if not ok:
+                self.host.notify(M.MAV_SEVERITY_WARNING, f"{_TYPE_NAMES.get(kind, kind)} upload refused: "
+                                 "fence and rally points are not supported (an empty list is)")
             return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_UNSUPPORTED, kind))]
         up = self._upload
         if up is not None and (up.peer, up.source) != (peer, src):

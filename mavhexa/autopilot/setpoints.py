@@ -5,7 +5,8 @@ Frames (as ArduPilot reads them):
 - LOCAL_NED: x, y from the origin, z from home's altitude; velocities NED.
 - LOCAL_OFFSET_NED: position offset from the vehicle, NED axes; velocities NED.
 - BODY_NED, BODY_OFFSET_NED: position offset from the vehicle with x forward, y right
-  (rotated by the heading); velocities likewise. Only BODY_OFFSET_NED makes yaw relative.
+  (rotated by the heading); velocities likewise; the yaw is relative to the heading in both
+  (as ArduCopter's ``handle_set_position_target_local_ned``).
 - GLOBAL(_INT): altitude AMSL; GLOBAL_RELATIVE_ALT(_INT): above home;
   GLOBAL_TERRAIN_ALT(_INT): above the ground (flat, z = 0).
 
@@ -126,7 +127,7 @@ def local_request(msg, pos_ned_m: Vec3, yaw_rad: float, home_ned_m: Vec3) -> Gui
         if body and pos_g[0]:
             x, y = _rotate(x, y, yaw_rad)
         pos = (pos_ned_m[0] + x, pos_ned_m[1] + y, pos_ned_m[2] + z)
-    yaw, rate = _yaw(msg, mask, frame == mavlink.MAV_FRAME_BODY_OFFSET_NED, yaw_rad)
+    yaw, rate = _yaw(msg, mask, frame in BODY_FRAMES, yaw_rad)
     return GuidedRequest(tuple(p if g else None for p, g in zip(pos, pos_g)),  # type: ignore[arg-type]
                          _velocity(msg, vel_g, body, yaw_rad), yaw, rate)
 

@@ -200,24 +200,52 @@ def rc_channels(v: View) -> Msg:
     return mavlink.MAVLink_rc_channels_message(_ms(v), CHANNELS, *v.rc_us, 255)
 
 
-def raw_imu(v: View) -> Msg:
-    """The IMU as the vehicle feels it, noise-free: specific force (mg), body rates (mrad/s),
-    the earth's field in the body frame (mgauss)."""
+def _imu(v: View) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """The IMU as the vehicle feels it, noise-free: specific force (m/s^2), body rates (rad/s),
+    the earth's field in the body frame (gauss)."""
     k = v.sig.kin
-    acc = (int(round(a / G0_M_S2 * 1000.0)) for a in v.accel_frd_m_s2)
-    gyro = (int(round(w * 1000.0)) for w in k.rate_frd_rad_s)
-    mag = (int(round(b * 1000.0)) for b in mat_t_vec(dcm_from_quat(k.quat), MAG_FIELD_NED_G))
-    return mavlink.MAVLink_raw_imu_message(_us(v), *acc, *gyro, *mag, 0, 0)
+    return v.accel_frd_m_s2, k.rate_frd_rad_s, mat_t_vec(dcm_from_quat(k.quat), MAG_FIELD_NED_G)
 
 
-def scaled_pressure(v: View) -> Msg:
-    """The barometer: the ISA standard atmosphere's pressure (hPa) and temperature at the
-    vehicle's altitude above sea level (its troposphere formula: held at -1 km and 11 km)."""
+def _milli(values) -> list[int]:
+    return [int(round(x * 1000.0)) for x in values]
+
+
+def raw_imu(v: View) -> Msg:
+    """The IMU in mg, mrad/s and mgauss."""
+    acc, gyro, mag = _imu(v)
+    return mavlink.MAVLink_raw_imu_message(_us(v), *_milli(a / G0_M_S2 for a in acc), *_milli(gyro),
+                                           *_milli(mag), 0, 0)
+
+
+def scaled_imu(v: View) -> Msg:
+    """As RAW_IMU (mg, mrad/s, mgauss), with the barometer's temperature (cdegC)."""
+    acc, gyro, mag = _imu(v)
+    return mavlink.MAVLink_scaled_imu_message(_ms(v), *_milli(a / G0_M_S2 for a in acc), *_milli(gyro),
+                                              *_milli(mag), _isa(v)[1])
+
+
+def highres_imu(v: View) -> Msg:
+    """The IMU and barometer in SI (m/s^2, rad/s, gauss, hPa, m, degC): on request."""
+    acc, gyro, mag = _imu(v)
+    press_hpa, temp_cdeg, alt_m = _isa(v)
+    return mavlink.MAVLink_highres_imu_message(_us(v), *acc, *gyro, *mag, press_hpa, 0.0, alt_m,
+                                               temp_cdeg / 100.0, 0x1FFF, 0)
+
+
+def _isa(v: View) -> tuple[float, int, float]:
+    """The ISA standard atmosphere at the vehicle's altitude above sea level (its troposphere
+    formula: held at -1 km and 11 km): pressure (hPa), temperature (cdegC), the altitude (m)."""
     alt_m = min(max(v.origin[2] - v.sig.kin.pos_ned_m[2], ISA_ALT_MIN_M), ISA_ALT_MAX_M)
     temp_k = ISA_T0_K - ISA_LAPSE_K_M * alt_m
     press_pa = ISA_P0_PA * (temp_k / ISA_T0_K) ** ISA_EXPONENT
-    return mavlink.MAVLink_scaled_pressure_message(_ms(v), press_pa / 100.0, 0.0,
-                                                   int(round((temp_k - 273.15) * 100.0)), 0)
+    return press_pa / 100.0, int(round((temp_k - 273.15) * 100.0)), alt_m
+
+
+def scaled_pressure(v: View) -> Msg:
+    """The barometer: pressure (hPa) and temperature of the standard atmosphere."""
+    press_hpa, temp_cdeg, _ = _isa(v)
+    return mavlink.MAVLink_scaled_pressure_message(_ms(v), press_hpa, 0.0, temp_cdeg, 0)
 
 
 def ekf_status_report(v: View) -> Msg:
@@ -341,10 +369,23 @@ def mission_current(v: View) -> Msg:
     return mission_current_message(v.mission)
 
 
+#: the ArduCopter release whose behaviour the vehicle follows: AUTOPILOT_VERSION reports it, so
+#: that clients gating features on the ArduPilot version judge the vehicle right
+ARDUCOPTER_VERSION = (4, 6, 0)
+
+
+def banner() -> tuple[str, ...]:
+    """The boot texts (ArduPilot's banner): the firmware line, then the frame."""
+    return (f"ArduCopter V{'.'.join(map(str, ARDUCOPTER_VERSION))} (mavhexa {__version__})",
+            "Frame: HEXA/PLUS")
+
+
 def autopilot_version(v: View) -> Msg:
-    major, minor, patch = (int(x) for x in __version__.split(".")[:3])
-    version = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
-    custom = list(b"mavhexa\0")
+    """ArduCopter's version (type OFFICIAL) in ``flight_sw_version``; mavhexa's own version, as
+    text, in ``flight_custom_version`` (where ArduPilot puts 8 characters of its git hash)."""
+    major, minor, patch = ARDUCOPTER_VERSION
+    version = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
+    custom = list(__version__.encode()[:8].ljust(8, b"\0"))
     uid = 0x6D61766865780000 | v.sysid
     return mavlink.MAVLink_autopilot_version_message(CAPABILITIES, version, 0, 0, 0, custom,
                                                      [0] * 8, [0] * 8, 0, 0, uid)
@@ -375,6 +416,8 @@ STREAMS: tuple[Stream, ...] = (
     Stream(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, servo_output_raw, 2.0, DS.MAV_DATA_STREAM_RC_CHANNELS),
     Stream(mavlink.MAVLINK_MSG_ID_RC_CHANNELS, rc_channels, 2.0, DS.MAV_DATA_STREAM_RC_CHANNELS),
     Stream(mavlink.MAVLINK_MSG_ID_RAW_IMU, raw_imu, 2.0, DS.MAV_DATA_STREAM_RAW_SENSORS),
+    Stream(mavlink.MAVLINK_MSG_ID_SCALED_IMU, scaled_imu, 2.0, DS.MAV_DATA_STREAM_RAW_SENSORS),
+    Stream(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, highres_imu, 0.0, None),
     Stream(mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE, scaled_pressure, 2.0, DS.MAV_DATA_STREAM_RAW_SENSORS),
     Stream(mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT, ekf_status_report, 1.0, DS.MAV_DATA_STREAM_EXTRA3),
     Stream(mavlink.MAVLINK_MSG_ID_VFR_HUD, vfr_hud, 4.0, DS.MAV_DATA_STREAM_EXTRA2),

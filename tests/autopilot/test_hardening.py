@@ -237,3 +237,19 @@ def test_a_file_that_cannot_be_written_blocks_arming_until_it_can(gcs):
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
     gcs.run(0.1)
     assert "Log written again" in gcs.texts()
+
+
+def test_an_unhandled_message_is_named_once_never_silence(gcs):
+    for _ in range(5):
+        gcs.send(gcs.tx.set_attitude_target_encode(0, 1, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5))
+        gcs.send(gcs.tx.system_time_encode(0, 0))  # asks for nothing: no text
+    gcs.run(0.1)
+    assert gcs.texts().count("SET_ATTITUDE_TARGET is not supported by this vehicle") == 1
+    assert not any("SYSTEM_TIME" in t for t in gcs.texts())
+
+
+def test_a_refused_fence_upload_says_why(gcs):
+    [ack] = [m for m in gcs.send(gcs.tx.mission_count_encode(1, 1, 3, M.MAV_MISSION_TYPE_FENCE))
+             if m.get_type() == "MISSION_ACK"]
+    assert ack.type == M.MAV_MISSION_UNSUPPORTED
+    assert any(t.startswith("Fence upload refused") for t in gcs.texts())

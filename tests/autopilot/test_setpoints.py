@@ -50,10 +50,12 @@ def test_body_frames_rotate_by_heading(frame):
     assert v.vel_ned_m_s[0] == pytest.approx(0, abs=1e-12) and v.vel_ned_m_s[1] == pytest.approx(1)
 
 
-def test_only_body_offset_yaw_is_relative():
+def test_body_frames_make_yaw_relative_as_arducopter():
     a = local_request(local(mavlink.MAV_FRAME_BODY_OFFSET_NED, POS_YAW, yaw=0.5), HERE, YAW90, HOME)
     b = local_request(local(mavlink.MAV_FRAME_BODY_NED, POS_YAW, yaw=0.5), HERE, YAW90, HOME)
-    assert a.yaw_rad == pytest.approx(YAW90 + 0.5) and b.yaw_rad == 0.5
+    c = local_request(local(mavlink.MAV_FRAME_LOCAL_OFFSET_NED, POS_YAW, yaw=0.5), HERE, YAW90, HOME)
+    assert a.yaw_rad == pytest.approx(YAW90 + 0.5) and b.yaw_rad == pytest.approx(YAW90 + 0.5)
+    assert c.yaw_rad == 0.5
 
 
 def test_per_axis_masks():

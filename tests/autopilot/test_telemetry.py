@@ -200,3 +200,28 @@ def test_rc_channels_show_overrides_until_they_lapse(gcs):
     gcs.send(gcs.tx.manual_control_encode(1, 1000, -500, 1000, 250, 0))  # as ArduPilot maps it
     rc = [m for m in gcs.run(0.5) if m.get_type() == "RC_CHANNELS"][-1]
     assert (rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw) == (1250, 1000, 2000, 1625)
+
+
+def test_arducopter_version_and_banner(gcs):
+    """AUTOPILOT_VERSION claims the ArduCopter release the vehicle follows; the banner goes to
+    each new peer, on DO_SEND_BANNER and after a reboot, as ArduPilot sends it."""
+    from mavhexa import __version__
+    assert gcs.run(0.1) and gcs.texts()[:2] == [f"ArduCopter V4.6.0 (mavhexa {__version__})", "Frame: HEXA/PLUS"]
+    replies = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                  mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+    v = replies[1]
+    assert v.flight_sw_version == (4 << 24) | (6 << 16) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
+    assert bytes(v.flight_custom_version).rstrip(b"\0").decode() == __version__
+    banner = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_DO_SEND_BANNER, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert [m.get_type() for m in banner] == ["COMMAND_ACK", "STATUSTEXT", "STATUSTEXT"]
+    other = Gcs(gcs.ap, peer="second")
+    assert other.run(0.1) and other.texts()[:2] == gcs.texts()[:2]
+    assert gcs.texts().count("Frame: HEXA/PLUS") == 2  # at connect and on request; not for the second peer
+
+
+def test_the_log_list_is_empty_and_answered_as_ardupilot_does(gcs):
+    [entry] = gcs.send(gcs.tx.log_request_list_encode(1, 1, 0, 0xFFFF))
+    assert entry.get_type() == "LOG_ENTRY" and (entry.num_logs, entry.last_log_num) == (0, 0)
+    [data] = gcs.send(gcs.tx.log_request_data_encode(1, 1, 1, 0, 90))
+    assert data.get_type() == "LOG_DATA" and data.count == 0
+    assert gcs.send(gcs.tx.log_erase_encode(1, 1)) == [] and gcs.send(gcs.tx.log_request_end_encode(1, 1)) == []
