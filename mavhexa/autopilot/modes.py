@@ -53,6 +53,7 @@ TAKEOFF_MIN_M, TAKEOFF_MAX_M = 0.5, 1000.0  # takeoff altitudes above home
 LEASH_M = 2.0            # a velocity carrot stays within this of the vehicle, per axis
 YAW_LEASH_RAD = 1.0      # and a yaw-rate carrot within this of the heading
 NEAR_GROUND_M = 0.5      # a target below this altitude means "on the ground"
+CLIMB_LIFTS_M_S = 0.1    # a GUIDED climb velocity above this lifts off, as a target in the air does
 LAND_FAST_ABOVE_M = 10.0  # LAND descends at the guidance speed limit above this height
 VEL_TIMEOUT_S = 3.0      # a GUIDED velocity command holds this long without a repeat
 RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of home
@@ -335,8 +336,9 @@ class ModeMachine:
                 t.yaw = self._yaw
             t.yaw_rate, t.yaw_carrot = req.yaw_rate_rad_s, True
             self._vel_until_s = self._now_s + VEL_TIMEOUT_S
-        if self.armed and not self.flying and t.pos[2] < -NEAR_GROUND_M:
-            self.flying, self._ground_s = True, 0.0  # a target in the air lifts off
+        climb = req.vel_ned_m_s[2] is not None and req.vel_ned_m_s[2] < -CLIMB_LIFTS_M_S
+        if self.armed and not self.flying and (t.pos[2] < -NEAR_GROUND_M or climb):
+            self.flying, self._ground_s = True, 0.0  # a target in the air, or a climb, lifts off
         return True
 
     def hold_here(self) -> None:

@@ -240,3 +240,19 @@ def test_takeoff_by_setpoint_in_guided(gcs):
     target(gcs, mavlink.MAV_FRAME_LOCAL_NED, POS, 0, 0, -4)
     gcs.run(8.0)
     assert gcs.ap.position_ned_m()[2] == pytest.approx(-4, abs=0.1)
+
+
+def test_a_climb_velocity_lifts_off_as_a_position_in_the_air_does(gcs):
+    """One rule for every GUIDED target from the ground: in the air, or climbing, it flies."""
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    vel_only = 0b110111000111  # velocities given, position, accelerations, yaw ignored
+    gcs.send(gcs.tx.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, vel_only,
+                                                         0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0))
+    gcs.run(1.0)
+    assert not gcs.ap.modes.flying  # a horizontal velocity on the ground: it stays
+    for _ in range(4):  # as MAVSDK's offboard_velocity_ned repeats its target
+        gcs.send(gcs.tx.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED,
+                                                             vel_only, 0, 0, 0, 0, 0, -1.0, 0, 0, 0, 0, 0))
+        gcs.run(1.0)
+    assert gcs.ap.modes.flying and -gcs.ap.position_ned_m()[2] > 2.0

@@ -81,3 +81,35 @@ def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
             await first(tel.subscribe_armed(), lambda armed: not armed, 30)
 
     asyncio.run(main())
+
+
+def test_mavsdk_offboard_velocity_from_the_ground(vehicle):
+    """MAVSDK's offboard_velocity_ned: arm, start offboard on the ground, climb by velocity."""
+    from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
+    port = free_udp_port()
+
+    async def main():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as sdk:
+            await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+            vehicle("--link", f"udpout:127.0.0.1:{port}", "--speedup", str(SPEEDUP))
+            system = await sdk.first_autopilot(timeout_s=timeout(15))
+            tel, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+            await first(tel.subscribe_health(), lambda h: h.is_armable and h.is_home_position_ok, 15)
+            await action.arm()
+            await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+            await offboard.start()
+            for _ in range(int(60 * timeout(1))):
+                await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -2.0, 0.0))
+                pos = await tel.position()
+                if pos.relative_altitude_m > 4.0:
+                    break
+                await asyncio.sleep(0.05)
+            else:
+                raise AssertionError("a climb by velocity never lifted off")
+            assert await tel.armed()
+            await offboard.stop()
+            await action.land()
+            await first(tel.subscribe_armed(), lambda armed: not armed, 60)
+
+    asyncio.run(main())
