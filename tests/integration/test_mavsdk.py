@@ -38,8 +38,11 @@ def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
             assert system is not None
             tel, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
 
+            # MAVSDK sets global-position-OK from GPS_RAW_INT and armable from SYS_STATUS, so
+            # the first health with a position may predate the first SYS_STATUS it processed
             health = await first(tel.subscribe_health(),
-                                 lambda h: h.is_global_position_ok and h.is_home_position_ok, 15)
+                                 lambda h: h.is_global_position_ok and h.is_home_position_ok
+                                 and h.is_armable, 15)
             assert health.is_local_position_ok and health.is_armable
             assert health.is_gyrometer_calibration_ok and health.is_accelerometer_calibration_ok
             home = await tel.home()
