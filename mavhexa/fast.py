@@ -41,8 +41,10 @@ import sys
 import numpy as np
 
 from mavhexa.control.base import ControlOutput, DisturbanceTruth
+from mavhexa.control import guidance
 from mavhexa.control.guidance import Reference
-from mavhexa.model.plant import RATE_MAX_RAD_S, Kinematics
+from mavhexa.model import plant
+from mavhexa.model.plant import Kinematics
 from mavhexa.model.rotors import MixResult
 from mavhexa.params import Config
 from mavhexa.vehicle import Setpoint, Signals, Vehicle
@@ -126,6 +128,12 @@ FF_NONE, FF_ORACLE, FF_ESTIMATED = 0, 1, 2
 
 
 # ------------------------------------------------------------------ scalar helpers (CPython semantics)
+
+
+# the plant's and the guidance's plain-float pieces, compiled as they are (no mirror)
+_bound_rates = njit(plant.bound_rates)
+_approach_speed = njit(guidance.approach_speed)
+_limit_2d = njit(guidance.limit_2d)
 
 
 @njit
@@ -397,11 +405,7 @@ def _plant_step(st, c, dt, env):
         norm = math.sqrt(x[6] ** two + x[7] ** two + x[8] ** two + x[9] ** two)
         for i in range(6, 10):
             x[i] = x[i] / norm
-    ri = 9 if paper else 10  # plant.bound_rates
-    r2 = x[ri] * x[ri] + x[ri + 1] * x[ri + 1] + x[ri + 2] * x[ri + 2]
-    if r2 > RATE_MAX_RAD_S * RATE_MAX_RAD_S:
-        s = RATE_MAX_RAD_S / math.sqrt(r2)
-        x[ri], x[ri + 1], x[ri + 2] = x[ri] * s, x[ri + 1] * s, x[ri + 2] * s
+    _bound_rates(x, 9 if paper else 10)
     ground = not x[2] < 0.0
     if ground:  # the legs carry it: level, still, on z = 0
         yaw = x[8] if paper else _yaw_from_quat(x[6], x[7], x[8], x[9])
@@ -463,10 +467,7 @@ def _shaper_update(sh, k5, target, dt, rate_ff, angular):
     err = target - value
     if angular:
         err = _wrap_pi(err)
-    if abs(err) <= linear:
-        rate_d = k * err
-    else:
-        rate_d = math.copysign(math.sqrt(2.0 * accel_max * (abs(err) - 0.5 * linear)), err)
+    rate_d = math.copysign(_approach_speed(abs(err), k, accel_max, linear), err)
     rate_d = _clamp(rate_d + rate_ff, rate_lo, rate_hi)
     step = accel_max * dt
     acc = _clamp(rate_d - rate, -step, step) / dt
@@ -477,26 +478,13 @@ def _shaper_update(sh, k5, target, dt, rate_ff, angular):
 
 
 @njit
-def _limit_2d(x, y, limit):
-    """guidance.limit_2d."""
-    n = math.sqrt(x * x + y * y)
-    if n > limit:
-        s = limit / n
-        return x * s, y * s
-    return x, y
-
-
-@njit
 def _shaper_xy(sh, k5, tn, te, dt, ff_n, ff_e):
     """guidance.shape_xy of ``sh`` = (north value, rate, acc, east value, rate, acc), k5 the
     north shaper's (k, rate lo, hi, accel max, linear)."""
     k, speed_max, accel_max, linear = k5[0], k5[2], k5[3], k5[4]
     en, ee = tn - sh[0], te - sh[3]
     dist = math.sqrt(en * en + ee * ee)
-    if dist <= linear:
-        speed = k * dist
-    else:
-        speed = math.sqrt(2.0 * accel_max * (dist - 0.5 * linear))
+    speed = _approach_speed(dist, k, accel_max, linear)
     rn, re = 0.0, 0.0
     if dist > 0.0:
         rn, re = speed * (en / dist), speed * (ee / dist)

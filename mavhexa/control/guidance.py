@@ -57,10 +57,7 @@ class Shaper:
         if self.angular:
             err = wrap_pi(err)
         linear = accel_max / self.k ** 2  # error where the linear and sqrt laws meet
-        if abs(err) <= linear:
-            rate_d = self.k * err
-        else:
-            rate_d = math.copysign(math.sqrt(2.0 * accel_max * (abs(err) - 0.5 * linear)), err)
+        rate_d = math.copysign(approach_speed(abs(err), self.k, accel_max, linear), err)
         rate_d = min(max(rate_d + rate_ff, rate_lo), rate_hi)
         step = accel_max * dt_s
         acc = min(max(rate_d - self.rate, -step), step) / dt_s
@@ -71,8 +68,17 @@ class Shaper:
         self.acc = acc
 
 
+def approach_speed(dist: float, k: float, accel_max: float, linear: float) -> float:
+    """The square-root law: the speed (>= 0) towards a target ``dist`` away, ``k * dist`` within
+    ``linear`` (= accel_max / k^2, where the two laws meet) and the braking curve
+    sqrt(2 a (dist - linear / 2)) beyond. Plain floats: the compiled tick uses it as it is."""
+    if dist <= linear:
+        return k * dist
+    return math.sqrt(2.0 * accel_max * (dist - 0.5 * linear))
+
+
 def limit_2d(x: float, y: float, limit: float) -> tuple[float, float]:
-    """(x, y) scaled down to length ``limit`` if it is longer."""
+    """(x, y) scaled down to length ``limit`` if it is longer (plain floats, as above)."""
     n = math.sqrt(x * x + y * y)
     if n > limit:
         s = limit / n
@@ -88,12 +94,7 @@ def shape_xy(sn: Shaper, se: Shaper, target_n: float, target_e: float, dt_s: flo
     ``sn.k`` is the gain."""
     en, ee = target_n - sn.value, target_e - se.value
     dist = math.sqrt(en * en + ee * ee)
-    k = sn.k
-    linear = accel_max / k ** 2
-    if dist <= linear:
-        speed = k * dist
-    else:
-        speed = math.sqrt(2.0 * accel_max * (dist - 0.5 * linear))
+    speed = approach_speed(dist, sn.k, accel_max, accel_max / sn.k ** 2)
     rn, re = (speed * (en / dist), speed * (ee / dist)) if dist > 0.0 else (0.0, 0.0)
     rn, re = limit_2d(rn + ff_n, re + ff_e, speed_max)
     dn, de = limit_2d(rn - sn.rate, re - se.rate, accel_max * dt_s)
