@@ -20,7 +20,8 @@ After every batch the log's and the parameter file's write failures (``fault``) 
 the autopilot (a STATUSTEXT, a pre-arm failure), and the first traceback of each new kind of
 fault goes to standard error.
 
-This is the only module that reads a clock. It does not care which Vehicle the autopilot
+This module paces simulation time on the wall clock (the log and parameter writers read one
+only to time their retries). It does not care which Vehicle the autopilot
 flies (the pure-Python one or ``mavhexa.fast``'s). :class:`SimControl` gives the dashboard
 (``mavhexa.web``) its view of the running simulator: signals, status, parameters, pause,
 reset, gusts and rotor failures.

@@ -47,7 +47,7 @@ from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View,
 from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.link.signing import Signing, apply_setup_signing
 from mavhexa.model.environment import Environment
-from mavhexa.model.rotors import HEXA_PLUS
+from mavhexa.model.rotors import HEXA_PLUS, thrust_n
 from mavhexa.params import Disturbance
 from mavhexa.vehicle import Setpoint, Vehicle
 
@@ -212,7 +212,7 @@ class Autopilot:
 
     def _not_supported(self, name: str) -> None:
         """A message the vehicle does not handle: said once per type, never silence."""
-        if name in QUIET_MESSAGES or name in self._unsupported_told or name.startswith("UNKNOWN"):
+        if name in QUIET_MESSAGES or name in self._unsupported_told:
             return
         if len(self._unsupported_told) < UNSUPPORTED_TOLD_KEPT:
             self._unsupported_told.add(name)
@@ -274,9 +274,6 @@ class Autopilot:
         r = self.tree.config.rotor
         if r.omega_min_rad_s >= r.omega_max_rad_s:
             extra.append("SIM_MOT_WMIN is not below SIM_MOT_WMAX")
-        a = self.tree.config.airframe
-        if len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_min_rad_s ** 2 >= a.mass_kg * a.gravity_m_s2:
-            extra.append("SIM_MOT_WMIN lifts more than the weight: it could never descend")
         extra += [f"{name.capitalize()} not writable" for name in sorted(self.storage_faults)]
         return prearm_failures(self.modes.mode, self.vehicle.on_ground, self.failsafe.healthy(self.time_s),
                                self.tree.config, self.failsafe.battery_level > 0, extra)
@@ -308,7 +305,7 @@ class Autopilot:
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
                     enabled, health, r.omega_max_rad_s,
-                    len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2,
+                    thrust_n(a, r.omega_max_rad_s),
                     mission=self.missions.runner.status(),
                     rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
                     rc_us=self.rc.pulses_us(self.time_s),

@@ -218,8 +218,6 @@ def roi_ned_m(ap: Autopilot, frame: int | None, lat_deg: float, lon_deg: float,
     it cannot be placed."""
     if lat_deg == 0.0 and lon_deg == 0.0 and alt_m == 0.0:
         return None
-    if not _finite(lat_deg, lon_deg) or not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
-        raise SetpointRefused("location out of range")
     frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT if frame is None else frame
     return global_position_ned(frame, lat_deg, lon_deg, alt_m if _finite(alt_m) else 0.0,
                                ap.origin, ap.home)

@@ -427,9 +427,7 @@ class Missions:
         MAV_MISSION result, with a STATUSTEXT when it is refused."""
         host = self.host
         try:
-            if item.frame not in POSITION_FRAMES:
-                raise ValueError(f"frame {item.frame} is not a global frame")
-            check_item(replace(item, command=M.MAV_CMD_NAV_WAYPOINT))
+            check_item(replace(item, command=M.MAV_CMD_NAV_WAYPOINT))  # a go-to is a waypoint
             t = host.modes.target.pos
             n, e, d = item_position_ned(item, (t[0], t[1], t[2]), host.origin, host.home)
         except ValueError as exc:

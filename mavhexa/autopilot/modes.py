@@ -40,7 +40,7 @@ from typing import Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.frames import wrap_pi
-from mavhexa.model.rotors import HEXA_PLUS
+from mavhexa.model.rotors import thrust_n
 from mavhexa.params import Config, Params, spec
 from mavhexa.vehicle import Setpoint
 
@@ -580,9 +580,12 @@ def prearm_failures(mode: int, on_ground: bool, healthy: bool, config: Config,
     if not healthy:
         out.append("State not healthy (NaN guard)")
     a, r = config.airframe, config.rotor
-    max_thrust = len(HEXA_PLUS) * a.kt_n_per_rad2_s2 * r.omega_max_rad_s ** 2
-    if max_thrust < 1.2 * a.mass_kg * a.gravity_m_s2:
-        out.append(f"Thrust/weight {max_thrust / (a.mass_kg * a.gravity_m_s2):.2f} < 1.2")
+    weight = a.mass_kg * a.gravity_m_s2
+    max_thrust = thrust_n(a, r.omega_max_rad_s)
+    if max_thrust < 1.2 * weight:
+        out.append(f"Thrust/weight {max_thrust / weight:.2f} < 1.2")
+    if thrust_n(a, r.omega_min_rad_s) >= weight:
+        out.append("SIM_MOT_WMIN lifts more than the weight: it could never descend")
     if battery_low:
         out.append("Battery low")
     return out + extra

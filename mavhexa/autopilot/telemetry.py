@@ -477,10 +477,6 @@ class Telemetry:
         self._peers.pop(peer, None)
         self._soonest.pop(peer, None)
 
-    @property
-    def peers(self) -> list[Any]:
-        return list(self._peers)
-
     def __contains__(self, peer: Any) -> bool:
         return peer in self._peers
 

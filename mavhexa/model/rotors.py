@@ -75,6 +75,11 @@ def paper_allocation_matrix(airframe: Airframe) -> np.ndarray:
     ])
 
 
+def thrust_n(airframe: Airframe, omega_rad_s: float, n_rotors: int = len(HEXA_PLUS)) -> float:
+    """Total thrust of n rotors all turning at ``omega_rad_s``, N."""
+    return n_rotors * airframe.kt_n_per_rad2_s2 * omega_rad_s ** 2
+
+
 def hover_speed_rad_s(airframe: Airframe, n_rotors: int = 6) -> float:
     """Rotor speed at which n equal rotors carry the weight, rad/s."""
     return math.sqrt(airframe.mass_kg * airframe.gravity_m_s2 / (n_rotors * airframe.kt_n_per_rad2_s2))

@@ -1,6 +1,7 @@
 """The native MAVSDK binding (mavsdk >= 4) flies the vehicle the way its examples do."""
 
 import asyncio
+import contextlib
 import math
 
 import pytest
@@ -26,17 +27,23 @@ async def first(gen, cond, seconds):
         await gen.aclose()
 
 
-def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
+@contextlib.asynccontextmanager
+async def connected(vehicle):
+    """A vehicle process and MAVSDK (as a ground station, as its examples connect) on it: its
+    telemetry, action and offboard plugins."""
     port = free_udp_port()
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        vehicle("--link", f"udpout:127.0.0.1:{port}", "--speedup", str(SPEEDUP))
+        system = await sdk.first_autopilot(timeout_s=timeout(15))
+        assert system is not None
+        yield TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
 
+
+def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
     async def main():
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as sdk:
-            await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-            vehicle("--link", f"udpout:127.0.0.1:{port}", "--speedup", str(SPEEDUP))
-            system = await sdk.first_autopilot(timeout_s=timeout(15))
-            assert system is not None
-            tel, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        async with connected(vehicle) as (tel, action, offboard):
 
             # MAVSDK sets global-position-OK from GPS_RAW_INT and armable from SYS_STATUS, so
             # the first health with a position may predate the first SYS_STATUS it processed
@@ -89,15 +96,9 @@ def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
 def test_mavsdk_offboard_velocity_from_the_ground(vehicle):
     """MAVSDK's offboard_velocity_ned: arm, start offboard on the ground, climb by velocity."""
     from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
-    port = free_udp_port()
 
     async def main():
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as sdk:
-            await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-            vehicle("--link", f"udpout:127.0.0.1:{port}", "--speedup", str(SPEEDUP))
-            system = await sdk.first_autopilot(timeout_s=timeout(15))
-            tel, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        async with connected(vehicle) as (tel, action, offboard):
             await first(tel.subscribe_health(), lambda h: h.is_armable and h.is_home_position_ok, 15)
             await action.arm()
             await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
