@@ -1,23 +1,40 @@
-"""Time the flight core and the vehicle process.
+"""Time the flight core, the batch and the vehicle process.
 
     python -m ground_tools.bench [--json] [--quick] [--cold] [--no-process]
 
-The vehicle tick is ``Vehicle.step`` (environment sample, shaping, SMC, mixer, plant RK4)
-at 400 Hz with the default configuration, hovering at 10 m in a light wind with light
-turbulence, built by :func:`mavhexa.fast.make_vehicle`; the plant step is the full model's
-RK4 step alone at the hover command. Each figure is the median over rounds of the mean wall
-time per call, after a warm-up. Start-up figures come from fresh Python processes:
-``numba_import_s`` (``import numba``) and ``first_tick_s`` (from the first mavhexa import
-to the end of the first tick, numba's cache warm); ``--cold`` adds ``first_tick_cold_s``
-with an empty cache (a full compile).
+Every vehicle here flies the default configuration at 400 Hz, hovering at 10 m in a light
+wind with light turbulence. ``tick_us`` is one ``Vehicle.step`` (environment sample, shaping,
+the controller, the mixer, the plant, all one call into :func:`mavhexa.core.tick.tick`);
+``tick_us_pid`` the same with ``sim.controller = "pid"``; ``tick_us_rotor_failed`` the SMC
+hover after ``fail_rotors([2])``, whose mixer saturates on ``rotor_failed_saturated_fraction``
+of the ticks (counted on a separate run through ``signals()``). ``plant_step_us`` is
+:func:`mavhexa.core.plant.step` alone on a vehicle's buffers at the hover command. Each of
+these is the median over rounds of the mean wall time per call, after a warm-up.
+
+The breakdown of a tick: ``kernel_tick_us`` (``tick`` looped inside the core, no call from
+Python), ``env_sample_us`` (the environment sample alone, looped the same way),
+``call_overhead_us`` (a compiled function that does nothing, called from Python with the
+tick's arguments: four float64 buffers, a float and a bool) and ``signals_us``
+(``Vehicle.signals()``, the records telemetry reads).
+
+``batch_vehicle_steps_per_s`` maps N to vehicle-steps per second of ``Batch.step`` for N
+vehicles (set point 2 m away), in parallel over ``cores``; each figure is one run of enough
+ticks to last about a second, after a warm-up. ``tick_us_plain`` and
+``batch_vehicle_steps_per_s_plain`` (N = 1, 10, 100) are the same without numba, from a child
+process with ``MAVHEXA_JIT=0``.
+
+Start-up figures come from fresh Python processes (medians): ``numba_import_s`` (``import
+numba``) and ``first_tick_s`` (from the first mavhexa import to the end of the first tick,
+numba's cache warm); ``--cold`` adds ``first_tick_cold_s`` with an empty ``NUMBA_CACHE_DIR``
+(a full compile).
 
 The process figures run ``python -m mavhexa`` against one UDP client on loopback (a raw
 socket that decodes only what it needs, so the client is not the bottleneck):
 ``startup_s`` (process start to the first HEARTBEAT), ``rtf_max`` (simulated seconds per wall
 second at ``--speedup max``, 400 Hz, flying, default telemetry), ``jitter_p50_ms`` and
-``jitter_p99_ms`` (tick-time error at speed-up 1, from the vehicle's own summary) and
-``ack_rtt_p50_ms``/``ack_rtt_p99_ms`` (COMMAND_LONG to COMMAND_ACK at speed-up 1). A benchmark
-measures; it never fails on a slow machine.
+``jitter_p99_ms`` (tick-time error at speed-up 1 over 10 s of flight, 3 s with ``--quick``,
+from the vehicle's own summary) and ``ack_rtt_p50_ms``/``ack_rtt_p99_ms`` (COMMAND_LONG to
+COMMAND_ACK at speed-up 1, flying). A benchmark measures; it never fails on a slow machine.
 """
 
 from __future__ import annotations
@@ -39,9 +56,11 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa import fast
-from mavhexa.model.environment import EnvSample, Environment
-from mavhexa.model.plant import FullPlant
+from mavhexa.core import jit, layout as L, plant
+from mavhexa.core.environment import ES_CURSOR, env_sample
+from mavhexa.core.tick import tick
+from mavhexa.batch import Batch
+from mavhexa.model.environment import Environment
 from mavhexa.model.rotors import hover_speed_rad_s
 from mavhexa.params import Config, EnvironmentParams
 from mavhexa.vehicle import Setpoint, Vehicle
@@ -49,23 +68,25 @@ from mavhexa.vehicle import Setpoint, Vehicle
 ROOT = Path(__file__).resolve().parents[1]
 HOVER = Setpoint((0.0, 0.0, -10.0), 0.0)
 LIGHT = EnvironmentParams(wind_speed_m_s=2.0, wind_from_rad=0.5, turbulence_w20_m_s=2.0)
-PLANT_ENV = EnvSample((1.0, 0.5, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # for the plant step alone
+PLANT_ENV = (1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # wind, force, moment for the plant alone
+BATCH_N = (1, 10, 100, 1000, 10000)
+BATCH_N_PLAIN = (1, 10, 100)
 
 FIRST_TICK = """if True:
     import time
     t0 = time.perf_counter()
     import numpy as np
-    from mavhexa.fast import make_vehicle
     from mavhexa.model.environment import Environment
     from mavhexa.params import Config
-    from mavhexa.vehicle import Setpoint
+    from mavhexa.vehicle import Setpoint, Vehicle
     cfg = Config()
-    v = make_vehicle(cfg, pos_ned_m=(0.0, 0.0, -10.0), hovering=True)
+    v = Vehicle(cfg, (0.0, 0.0, -10.0), 0.0, hovering=True)
     env = Environment(cfg.environment, np.random.default_rng(0))
     v.step(1.0 / cfg.sim.rate_hz, Setpoint((0.0, 0.0, -10.0)), env)
     print(time.perf_counter() - t0)
 """
 NUMBA_IMPORT = "import time; t0 = time.perf_counter(); import numba; print(time.perf_counter() - t0)"
+PLAIN = "import json, sys; from ground_tools.bench import plain_figures; print(json.dumps(plain_figures({quick})))"
 
 
 def per_call_us(fn: Callable, args: tuple, calls: int, rounds: int, warmup: int) -> float:
@@ -81,47 +102,170 @@ def per_call_us(fn: Callable, args: tuple, calls: int, rounds: int, warmup: int)
     return statistics.median(means) * 1e6
 
 
-def vehicle_tick_us(make: Callable[..., Vehicle], calls: int, rounds: int,
-                    warmup: int) -> tuple[float, Vehicle]:
-    """Mean wall time of one 400 Hz hover tick of a vehicle built by ``make``, us."""
+def light_config(controller: str = "smc") -> Config:
+    """The default configuration in LIGHT wind, with ``controller``."""
     cfg = Config().replace(environment=LIGHT)
-    vehicle = make(cfg, pos_ned_m=(0.0, 0.0, -10.0), hovering=True)
-    env = Environment(cfg.environment, np.random.default_rng(1))
-    args = (1.0 / cfg.sim.rate_hz, HOVER, env)
-    return per_call_us(vehicle.step, args, calls, rounds, warmup), vehicle
+    return cfg.replace(sim=cfg.sim.replace(controller=controller))
 
 
-def plant_step_reference_us(calls: int, rounds: int, warmup: int) -> float:
-    """The reference FullPlant's RK4 step at the hover command in PLANT_ENV, us."""
+def hover_vehicle(cfg: Config, failed: tuple[int, ...] = ()) -> tuple[Vehicle, Environment]:
+    """A vehicle hovering at 10 m under ``cfg`` with rotors ``failed``, and its environment."""
+    vehicle = Vehicle(cfg, (0.0, 0.0, -10.0), 0.0, hovering=True)
+    if failed:
+        vehicle.fail_rotors(list(failed))
+    return vehicle, Environment(cfg.environment, np.random.default_rng(1))
+
+
+def vehicle_tick_us(cfg: Config, calls: int, rounds: int, warmup: int,
+                    failed: tuple[int, ...] = ()) -> float:
+    """Mean wall time of one hover tick of ``Vehicle.step``, us."""
+    vehicle, env = hover_vehicle(cfg, failed)
+    return per_call_us(vehicle.step, (1.0 / cfg.sim.rate_hz, HOVER, env), calls, rounds, warmup)
+
+
+def saturated_fraction(cfg: Config, failed: tuple[int, ...], ticks: int) -> float:
+    """The fraction of ``ticks`` hover ticks whose mixer saturated (``signals().mix``)."""
+    vehicle, env = hover_vehicle(cfg, failed)
+    dt, hits = 1.0 / cfg.sim.rate_hz, 0
+    for _ in range(ticks):
+        vehicle.step(dt, HOVER, env)
+        hits += vehicle.signals().mix.saturated
+    return hits / ticks
+
+
+def core_buffers(cfg: Config) -> tuple:
+    """(st, c, es, ec) of a hovering vehicle as the core takes them (lists in plain Python)."""
+    vehicle, env = hover_vehicle(cfg)
+    vehicle.st[L.S_SP:L.S_SP + 8] = (*HOVER.pos_ned_m, HOVER.yaw_rad, 0.0, 0.0, 0.0, 0.0)
+    st, c = vehicle.st, vehicle.c
+    if not jit.HAVE_NUMBA:
+        st, c = st.tolist(), c.tolist()
+    return st, c, env.es, env.ec
+
+
+def plant_step_us(calls: int, rounds: int, warmup: int) -> float:
+    """:func:`mavhexa.core.plant.step` alone at the hover command in PLANT_ENV, us."""
     cfg = Config()
-    plant = FullPlant(cfg.airframe, cfg.rotor)
-    w = hover_speed_rad_s(cfg.airframe)
-    x = plant.initial_state((0.0, 0.0, -10.0), 0.0, w)
-    args = (x, [w] * 6, PLANT_ENV, 1.0 / cfg.sim.rate_hz, "rk4")
-    return per_call_us(plant.step, args, calls, rounds, warmup)
+    st, c, _, _ = core_buffers(cfg)
+    n = len(cfg.airframe.motors)
+    w = hover_speed_rad_s(cfg.airframe, n)
+    for i in range(n):
+        st[L.S_CMD + i] = w
+    for i, v in enumerate(PLANT_ENV):
+        st[L.S_ENV + i] = v
+    return per_call_us(plant.step, (st, c, 1.0 / cfg.sim.rate_hz), calls, rounds, warmup)
 
 
-def plant_step_fast_us(calls: int, rounds: int, warmup: int) -> float:
-    """The kernel's plant step alone (its ``finish`` call) at the hover command, us."""
-    cfg = Config()
-    vehicle = fast.FastVehicle(cfg, (0.0, 0.0, -10.0), 0.0, hovering=True)
-    st = vehicle._st
-    st[fast.S_MIX:fast.S_MIX + fast.N_ROTORS] = hover_speed_rad_s(cfg.airframe)
-    env = (*PLANT_ENV.wind_ned_m_s, *PLANT_ENV.force_ned_n, *PLANT_ENV.moment_ned_nm)
-    args = (st, vehicle._c, 1.0 / cfg.sim.rate_hz, True, True, *env)
-    return per_call_us(fast.tick, args, calls, rounds, warmup)
+def _uncached(fn):
+    """``fn`` compiled without numba's disk cache (it would be keyed on this file alone, not on
+    the core it calls), or ``fn`` itself without numba."""
+    return jit.numba.njit(fn) if jit.HAVE_NUMBA else fn
+
+
+@_uncached
+def _ticks(st, c, es, ec, dt, n):
+    """n hover ticks inside the core; the noise block is reused instead of refilled."""
+    for _ in range(n):
+        if tick(st, c, es, ec, dt, True) & L.NEED_NOISE:
+            es[ES_CURSOR] = 0.0
+    return st[L.F_TIME]
+
+
+@_uncached
+def _env_samples(es, ec, dt, out, n):
+    """n environment samples at hover inside the core, the noise block reused."""
+    t = 0.0
+    for _ in range(n):
+        if env_sample(es, ec, t, dt, 0.0, 0.0, -10.0, 0.0, 0.0, 0.0, out, 0):
+            es[ES_CURSOR] = 0.0
+        t += dt
+    return out[0]
+
+
+@_uncached
+def _nothing(st, c, es, ec, dt, armed):
+    return 0
+
+
+def in_core_us(fn: Callable, args: tuple, n: int, rounds: int) -> float:
+    """Median over rounds of the time per iteration of ``fn(*args, n)`` (a loop in the core), us."""
+    fn(*args, 10)
+    means = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fn(*args, n)
+        means.append((time.perf_counter() - t0) / n)
+    return statistics.median(means) * 1e6
+
+
+def breakdown(calls: int, rounds: int) -> dict:
+    """kernel_tick_us, env_sample_us, call_overhead_us (None without numba), signals_us."""
+    cfg = light_config()
+    dt = 1.0 / cfg.sim.rate_hz
+    st, c, es, ec = core_buffers(cfg)
+    _, _, es2, ec2 = core_buffers(cfg)
+    vehicle, env = hover_vehicle(cfg)
+    vehicle.step(dt, HOVER, env)
+    return {
+        "kernel_tick_us": in_core_us(_ticks, (st, c, es, ec, dt), calls, rounds),
+        "env_sample_us": in_core_us(_env_samples, (es2, ec2, dt, jit.floats([0.0] * 9)), calls,
+                                    rounds),
+        "call_overhead_us": (per_call_us(_nothing, (st, c, es, ec, dt, True), calls, rounds,
+                                         calls // 10) if jit.HAVE_NUMBA else None),
+        "signals_us": per_call_us(vehicle.signals, (), calls // 4, rounds, calls // 40),
+    }
+
+
+def batch_steps_per_s(n: int, target_s: float, rounds: int) -> float:
+    """Vehicle-steps per second of ``Batch.step`` for ``n`` vehicles: the median over ``rounds``
+    runs of enough ticks to last ``target_s`` or more, after a warm-up step (and the shorter
+    runs that sized them)."""
+    cfg = light_config()
+    batch = Batch([cfg] * n, seeds=list(range(n)), pos_ned_m=[(0.0, 0.0, -10.0)] * n, hovering=True)
+    batch.set_setpoints(pos_ned_m=[(2.0, 0.0, -10.0)] * n)
+    batch.step(1)
+    ticks, rates = 1, []
+    while len(rates) < rounds:
+        t0 = time.perf_counter()
+        batch.step(ticks)
+        elapsed = time.perf_counter() - t0
+        if elapsed >= target_s:
+            rates.append(n * ticks / elapsed)
+        else:
+            ticks = max(2 * ticks, int(1.2 * ticks * target_s / max(elapsed, 1e-6)))
+    return statistics.median(rates)
+
+
+def plain_figures(quick: bool) -> dict:
+    """tick_us and the batch figures of this process (run with MAVHEXA_JIT=0 by measure)."""
+    calls, rounds = (200, 3) if quick else (2000, 3)
+    target = 0.1 if quick else 0.5
+    return {"jit": jit.HAVE_NUMBA,
+            "tick_us": vehicle_tick_us(light_config(), calls, rounds, calls // 10),
+            "batch": {str(n): batch_steps_per_s(n, target, 1) for n in BATCH_N_PLAIN}}
+
+
+def child_env(**env: str) -> dict:
+    return {**os.environ, **env,
+            "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))}
 
 
 def child_seconds(code: str, runs: int, **env: str) -> float:
     """Median of what ``code`` prints (seconds) over fresh interpreter runs."""
-    environ = {**os.environ, **env,
-               "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))}
     values = []
     for _ in range(runs):
-        out = subprocess.run([sys.executable, "-c", code], env=environ, cwd=ROOT, capture_output=True,
-                             text=True, check=True, timeout=600)
+        out = subprocess.run([sys.executable, "-c", code], env=child_env(**env), cwd=ROOT,
+                             capture_output=True, text=True, check=True, timeout=600)
         values.append(float(out.stdout.strip().splitlines()[-1]))
     return statistics.median(values)
+
+
+def plain_child(quick: bool) -> dict:
+    """:func:`plain_figures` from a child process with numba off."""
+    out = subprocess.run([sys.executable, "-c", PLAIN.format(quick=quick)],
+                         env=child_env(MAVHEXA_JIT="0"), cwd=ROOT, capture_output=True, text=True,
+                         check=True, timeout=600)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 class Probe:
@@ -211,13 +355,15 @@ def process_figures(quick: bool) -> dict:
     probe = Probe("1")
     probe.recv({mavlink.MAVLINK_MSG_ID_HEARTBEAT}, 30.0)
     probe.take_off()
+    time.sleep(3.0 if quick else wall)  # flying: so many ticks that the first (slow) ones are not p99
+    probe.recv(set(), 0.3)  # read the telemetry backlog, so the first ACK does not wait behind it
     rtts = [probe.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
             for _ in range(50 if quick else 400)]
     rtts_ms = sorted(1e3 * r for r in rtts if r is not None)
     summary = probe.stop()
     out["ack_rtt_p50_ms"] = float(np.percentile(rtts_ms, 50))
     out["ack_rtt_p99_ms"] = float(np.percentile(rtts_ms, 99))
-    found = re.search(r"tick error p50 ([\d.]+) ms, p99 ([\d.]+) ms", summary)
+    found = re.search(r"tick error p50 (-?[\d.]+) ms, p99 (-?[\d.]+) ms", summary)
     if found:
         out["jitter_p50_ms"], out["jitter_p99_ms"] = float(found[1]), float(found[2])
     return out
@@ -225,24 +371,32 @@ def process_figures(quick: bool) -> dict:
 
 def measure(quick: bool = False, cold: bool = False, process: bool = True) -> dict:
     """All figures as one JSON-able dict (see the module docstring)."""
-    calls, ref_calls, rounds, warmup = (1000, 200, 3, 400) if quick else (20000, 3000, 5, 4000)
-    tick_us, vehicle = vehicle_tick_us(fast.make_vehicle, calls, rounds, warmup)
-    jit = isinstance(vehicle, fast.FastVehicle)
-    tick_ref_us, _ = vehicle_tick_us(Vehicle, ref_calls, rounds, warmup // 10)
-    plant_ref_us = plant_step_reference_us(ref_calls * 2, rounds, warmup // 10)
+    calls, rounds, warmup = (1000, 3, 400) if quick else (20000, 5, 4000)
+    batch_run = (0.2, 1) if quick else (1.0, 3)  # seconds per run, runs
+    smc = light_config()
+    tick_us = vehicle_tick_us(smc, calls, rounds, warmup)
+    plain = plain_child(quick)
     runs = 1 if quick else 3
+    if jit.HAVE_NUMBA:
+        child_seconds(FIRST_TICK, 1)  # the cache is warm for what follows
     result = {
         "tick_us": tick_us,
-        "plant_step_us": plant_step_fast_us(calls, rounds, warmup) if jit else plant_ref_us,
-        "tick_us_reference": tick_ref_us,
-        "plant_step_us_reference": plant_ref_us,
-        "realtime_factor": 1e6 / Config().sim.rate_hz / tick_us,
-        "jit": jit,
-        "numba_import_s": child_seconds(NUMBA_IMPORT, runs) if fast.HAVE_NUMBA else None,
-        "first_tick_s": child_seconds(FIRST_TICK, runs),
+        "tick_us_pid": vehicle_tick_us(light_config("pid"), calls, rounds, warmup),
+        "tick_us_rotor_failed": vehicle_tick_us(smc, calls, rounds, warmup, failed=(2,)),
+        "rotor_failed_saturated_fraction": saturated_fraction(smc, (2,), 400 if quick else 4000),
+        "plant_step_us": plant_step_us(calls, rounds, warmup),
+        **breakdown(calls, rounds),
+        "realtime_factor": 1e6 / smc.sim.rate_hz / tick_us,
+        "tick_us_plain": plain["tick_us"],
+        "batch_vehicle_steps_per_s": {str(n): batch_steps_per_s(n, *batch_run) for n in BATCH_N},
+        "batch_vehicle_steps_per_s_plain": plain["batch"],
+        "cores": os.cpu_count(),
+        "jit": jit.HAVE_NUMBA,
         "python": sys.version.split()[0],
+        "numba_import_s": child_seconds(NUMBA_IMPORT, runs) if jit.HAVE_NUMBA else None,
+        "first_tick_s": child_seconds(FIRST_TICK, runs),
     }
-    if cold and jit:
+    if cold and jit.HAVE_NUMBA:
         with tempfile.TemporaryDirectory() as cache:
             result["first_tick_cold_s"] = child_seconds(FIRST_TICK, 1, NUMBA_CACHE_DIR=cache)
     if process:
@@ -250,15 +404,30 @@ def measure(quick: bool = False, cold: bool = False, process: bool = True) -> di
     return result
 
 
+def _rate(steps_per_s: float) -> str:
+    return f"{steps_per_s / 1e6:.2f}M" if steps_per_s >= 1e6 else f"{steps_per_s / 1e3:.0f}k"
+
+
 def table(r: dict) -> str:
     """A short human-readable summary of :func:`measure`'s figures."""
-    first = 'compiled' if r['jit'] else 'make_vehicle'
-    lines = [f"{'':22}{first:>14}{'reference':>12}{'speed-up':>10}"]
-    for label, key in (("vehicle tick, us", "tick_us"), ("plant RK4 step, us", "plant_step_us")):
-        a, b = r[key], r[key + "_reference"]
-        lines.append(f"{label:22}{a:14.2f}{b:12.2f}{b / a:9.1f}x")
-    jit = 'yes' if r['jit'] else 'no'
-    lines.append(f"real-time factor at 400 Hz: {r['realtime_factor']:.0f}x (jit: {jit})")
+    mode = "compiled" if r["jit"] else "plain"
+    lines = [f"python {r['python']}, {r['cores']} cores, jit: {'yes' if r['jit'] else 'no'}",
+             f"{'400 Hz hover tick, us':34}{mode:>10}{'plain':>10}",
+             f"{'  Vehicle.step, SMC':34}{r['tick_us']:10.2f}{r['tick_us_plain']:10.1f}",
+             f"{'  Vehicle.step, PID':34}{r['tick_us_pid']:10.2f}",
+             f"{'  Vehicle.step, SMC, rotor 2 failed':34}{r['tick_us_rotor_failed']:10.2f}"
+             f"   (mixer saturated on {100 * r['rotor_failed_saturated_fraction']:.0f}% of ticks)",
+             f"{'  plant step alone':34}{r['plant_step_us']:10.2f}",
+             f"{'  kernel tick, no call':34}{r['kernel_tick_us']:10.2f}",
+             f"{'  environment sample in it':34}{r['env_sample_us']:10.2f}"]
+    if r["call_overhead_us"] is not None:
+        lines.append(f"{'  call with 4 buffers, empty body':34}{r['call_overhead_us']:10.2f}")
+    lines.append(f"{'  signals()':34}{r['signals_us']:10.2f}")
+    lines.append(f"real-time factor at 400 Hz: {r['realtime_factor']:.0f}x")
+    batch = r["batch_vehicle_steps_per_s"]
+    lines.append("Batch vehicle-steps/s: " + ", ".join(f"N={n} {_rate(v)}" for n, v in batch.items()))
+    plain = r["batch_vehicle_steps_per_s_plain"]
+    lines.append("  plain Python:         " + ", ".join(f"N={n} {_rate(v)}" for n, v in plain.items()))
     start = [f"first tick {r['first_tick_s']:.3f} s" + (" (warm cache)" if r["jit"] else "")]
     if r["numba_import_s"] is not None:
         start.insert(0, f"numba import {r['numba_import_s']:.3f} s")
@@ -268,15 +437,18 @@ def table(r: dict) -> str:
     if "rtf_max" in r:
         lines.append(f"vehicle process: first HEARTBEAT after {r['startup_s']:.2f} s, "
                      f"--speedup max {r['rtf_max']:.0f}x real time")
-        lines.append(f"at 1x: tick error p99 {r.get('jitter_p99_ms', float('nan')):.2f} ms, "
-                     f"COMMAND_ACK round trip p99 {r['ack_rtt_p99_ms']:.2f} ms")
+        lines.append(f"at 1x: tick error p50/p99 {r.get('jitter_p50_ms', float('nan')):.2f}/"
+                     f"{r.get('jitter_p99_ms', float('nan')):.2f} ms, COMMAND_ACK round trip "
+                     f"p50/p99 {r['ack_rtt_p50_ms']:.2f}/{r['ack_rtt_p99_ms']:.2f} ms")
+    elif "process_error" in r:
+        lines.append(f"vehicle process: {r['process_error']}")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ground_tools.bench",
-                                     description="Time the vehicle tick and the plant step, "
-                                                 "compiled (mavhexa.fast) and reference.")
+                                     description="Time the vehicle tick, the plant step, the batch "
+                                                 "and the vehicle process, compiled and plain.")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quick", action="store_true", help="a short run (rougher figures)")
     parser.add_argument("--cold", action="store_true",

@@ -1,4 +1,4 @@
-"""Fly the paper's scenario in four configurations; write Figures 6-9 and metrics.json.
+"""Fly the paper's scenario in five configurations; write Figures 6-9 and metrics.json.
 
     python -m ground_tools.paper_scenario --out DIR [--seconds 70] [--only smc,pid]
 
@@ -10,7 +10,8 @@ Dryden turbulence and disturbance forces and moments act (schedule in ``SCHEDULE
 - ``paper``: the paper's reduced model, RK2 at 0.05 s, sign(), oracle feed-forward;
 - ``smc``: the full model, RK4 at 400 Hz, boundary layer, observer feed-forward;
 - ``smc_oracle``: as ``smc`` with the true disturbance fed forward;
-- ``pid``: the full model under the cascaded PID baseline.
+- ``pid``: the full model under the cascaded PID baseline;
+- ``sta``: as ``smc``, with the super-twisting law on all six axes.
 """
 
 from __future__ import annotations
@@ -30,11 +31,6 @@ from mavhexa.model.environment import Environment
 from mavhexa.model.rotors import hover_speed_rad_s
 from mavhexa.params import Config
 from mavhexa.vehicle import Setpoint, Vehicle
-
-try:
-    from mavhexa.fast import make_vehicle
-except ImportError:  # the compiled kernel is optional
-    make_vehicle = Vehicle
 
 #: (time s, north m, east m, altitude m, yaw deg): the set point from that time on.
 SCHEDULE = (
@@ -75,6 +71,9 @@ CONFIGS: dict[str, dict] = {
     "smc": {"smc": {"switching": "sat", "feedforward": "estimated"}},
     "smc_oracle": {"smc": {"switching": "sat", "feedforward": "oracle"}},
     "pid": {"sim": {"controller": "pid"}},
+    # the super-twisting law on every axis, with its default gains (docs/results.md)
+    "sta": {"smc": {"feedforward": "estimated",
+                    **{axis: {"law": "sta"} for axis in ("x", "y", "z", "roll", "pitch", "yaw")}}},
 }
 
 SETTLE_WINDOW_S = 5.0  # hold windows: the last 5 s before each set point change
@@ -116,7 +115,7 @@ def build_config(name: str) -> Config:
 def fly(name: str, seconds: float = 65.0, seed: int = 7) -> Run:
     """Fly the scenario in configuration ``name``; returns every tick's signals."""
     config = build_config(name)
-    vehicle = make_vehicle(config)
+    vehicle = Vehicle(config)
     env = Environment(config.environment, np.random.default_rng(seed))
     dt = 1.0 / config.sim.rate_hz
     n = int(round(seconds / dt))
@@ -237,7 +236,8 @@ FIGURES = (  # file, title, response (label, fn run -> (y, y_sp)), control (labe
      lambda r: (np.degrees(r.euler[:, 2]), np.degrees(r.yaw_sp)), "U_r (rad/s²)",
      lambda r: r.u_ang[:, 2]),
 )
-COLOURS = {"paper": "tab:red", "smc": "tab:blue", "smc_oracle": "tab:green", "pid": "tab:orange"}
+COLOURS = {"paper": "tab:red", "smc": "tab:blue", "smc_oracle": "tab:green", "pid": "tab:orange",
+           "sta": "tab:purple"}
 
 
 def plot(runs: list[Run], out: Path) -> list[Path]:

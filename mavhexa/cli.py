@@ -24,7 +24,7 @@ from mavhexa.link.signing import KEY_LEN, SigningKeyError, parse_key
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import LinkError, LinkUrl, UdpLink, parse_url
 from mavhexa.params import ConfigError
-from mavhexa.runtime import Runtime, SimControl, vehicle_factory
+from mavhexa.runtime import Runtime, SimControl
 
 GCS_PORT, API_PORT, WS_PORT = 14550, 14540, 8765
 INSTANCE_PORT_STEP = 10
@@ -179,7 +179,7 @@ def build(args: argparse.Namespace) -> Built:
     key = load_signing_key(args.signing_key) if args.signing_key else None
     if args.params:
         store = ParamStore(args.params, registry)
-    ap = Autopilot(tree, home=home, sysid=sysid, seed=args.seed, make_vehicle=vehicle_factory(),
+    ap = Autopilot(tree, home=home, sysid=sysid, seed=args.seed,
                    persist=None if store is None else store.save)
     ap.signing.set_key(key)
     ap.signing.unsigned_read_only = not args.signing_strict

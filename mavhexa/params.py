@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
+from mavhexa.model.motors import FRAMES, Motor, frame_motors, supported_frames
+
 
 class ConfigError(ValueError):
     """A configuration value or key is not acceptable; the message names the key."""
@@ -142,7 +144,8 @@ def vector3(value: tuple[float, ...], key: str, limit: float) -> tuple[float, fl
 
 @dataclass(frozen=True)
 class Airframe(Params):
-    """Rigid body and rotor aerodynamics; defaults are the paper's Table 1."""
+    """Rigid body, rotor aerodynamics and the frame; defaults are the paper's Table 1 and its
+    hexacopter (HEXA/PLUS, the frame table's FRAME_CLASS 2, FRAME_TYPE 0)."""
 
     mass_kg: float = spec(4.0, 0.1, 100.0, unit="kg")
     gravity_m_s2: float = spec(9.806, 0.0, 30.0, unit="m/s^2")
@@ -157,6 +160,19 @@ class Airframe(Params):
     thrust_coeff: float = spec(0.01458, 1e-5, 1.0, doc="C_T")
     torque_coeff: float = spec(1.037e-3, 1e-6, 1.0, doc="C_Q")
     air_density_kg_m3: float = spec(1.293, 0.1, 2.0, unit="kg/m^3")
+    frame_class: int = spec(2, 0, 17, doc="ArduPilot FRAME_CLASS: 1 quad, 2 hexa, 3 octa")
+    frame_type: int = spec(0, 0, 19, doc="ArduPilot FRAME_TYPE: 0 plus, 1 X")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if (self.frame_class, self.frame_type) not in FRAMES:
+            raise ConfigError(f"frame_class = {self.frame_class}, frame_type = {self.frame_type} is "
+                              f"not a supported frame; frame_class/frame_type: {supported_frames()}")
+
+    @property
+    def motors(self) -> tuple[Motor, ...]:
+        """The frame's motors (number, azimuth, spin) in output order, from the frame table."""
+        return frame_motors(self.frame_class, self.frame_type)
 
     @property
     def kt_n_per_rad2_s2(self) -> float:
@@ -188,11 +204,15 @@ class Rotor(Params):
 
 @dataclass(frozen=True)
 class AxisGains(Params):
-    """One sliding-mode law: S = de + lam e, reaching gain k, boundary layer phi."""
+    """One sliding-mode law on S = de + lam e: first order (``smc``: reaching gain k, boundary
+    layer phi) or super-twisting (``sta``: k1 sqrt|S| sign(S) + the integral of k2 sign(S))."""
 
     lam: float = spec(1.0, 0.0, 1000.0, unit="1/s")
     k: float = spec(1.0, 0.0, 1e4, unit="axis accel (m/s^2 or rad/s^2)")
     phi: float = spec(0.5, 1e-4, 100.0, unit="axis rate (m/s or rad/s)")
+    law: str = spec("smc", choices=("smc", "sta"), doc="first-order SMC or super-twisting")
+    k1: float = spec(2.0, 0.0, 1e4, unit="axis accel / sqrt(axis rate)", doc="STA sqrt gain")
+    k2: float = spec(2.0, 0.0, 1e5, unit="axis accel / s", doc="STA integral gain")
 
 
 def nested(cls: type, *args: Any) -> Any:
@@ -204,12 +224,13 @@ def nested(cls: type, *args: Any) -> Any:
 class SmcGains(Params):
     """The six sliding-mode laws and their options."""
 
-    x: AxisGains = nested(AxisGains, 1.2, 2.0, 0.6)
-    y: AxisGains = nested(AxisGains, 1.2, 2.0, 0.6)
-    z: AxisGains = nested(AxisGains, 1.5, 3.0, 0.6)
-    roll: AxisGains = nested(AxisGains, 12.0, 40.0, 1.5)
-    pitch: AxisGains = nested(AxisGains, 12.0, 40.0, 1.5)
-    yaw: AxisGains = nested(AxisGains, 3.0, 4.0, 0.8)
+    # (lam, k, phi, law, k1, k2): the STA gains are those of docs/results.md's `sta`
+    x: AxisGains = nested(AxisGains, 1.2, 2.0, 0.6, "smc", 0.5, 0.1)
+    y: AxisGains = nested(AxisGains, 1.2, 2.0, 0.6, "smc", 0.5, 0.1)
+    z: AxisGains = nested(AxisGains, 1.5, 3.0, 0.6, "smc", 0.1, 0.05)
+    roll: AxisGains = nested(AxisGains, 12.0, 40.0, 1.5, "smc", 2.0, 2.0)
+    pitch: AxisGains = nested(AxisGains, 12.0, 40.0, 1.5, "smc", 2.0, 2.0)
+    yaw: AxisGains = nested(AxisGains, 3.0, 4.0, 0.8, "smc", 1.0, 0.2)
     switching: str = spec("sat", choices=("sat", "sign"), doc="sign() or boundary layer")
     feedforward: str = spec("estimated", choices=("none", "oracle", "estimated"))
     observer_lin_rad_s: float = spec(4.0, 0.1, 200.0, unit="rad/s", doc="force observer gain")

@@ -21,8 +21,7 @@ the autopilot (a STATUSTEXT, a pre-arm failure), and the first traceback of each
 fault goes to standard error.
 
 This module paces simulation time on the wall clock (the log and parameter writers read one
-only to time their retries). It does not care which Vehicle the autopilot
-flies (the pure-Python one or ``mavhexa.fast``'s). :class:`SimControl` gives the dashboard
+only to time their retries). :class:`SimControl` gives the dashboard
 (``mavhexa.web``) its view of the running simulator: signals, status, parameters, pause,
 reset, gusts and rotor failures.
 """
@@ -46,7 +45,6 @@ from mavhexa.link.paramfile import ParamStore
 from mavhexa.link.signing import timestamp_from_unix, unsigned_frame
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import UdpLink
-from mavhexa.vehicle import Vehicle
 
 INPUT_PER_TICK = 32      # datagrams handled before each tick, at most
 SLIP_AFTER_S = 0.5       # this far behind schedule (wall time), the schedule slips
@@ -57,15 +55,6 @@ PAUSED_POLL_S = 0.01     # while paused: how often the loop reads the sockets
 TIMER_RESOLUTION_S = 0.001  # epoll waits whole milliseconds
 
 Peer = tuple[int, tuple[str, int]]  # (link index, address)
-
-
-def vehicle_factory() -> Callable[..., Any]:
-    """``mavhexa.fast.make_vehicle`` when it is there, else the pure-Python Vehicle."""
-    try:
-        from mavhexa.fast import make_vehicle  # type: ignore[import-not-found]
-    except ImportError:
-        return Vehicle
-    return make_vehicle
 
 
 @dataclass
@@ -381,7 +370,7 @@ class SimControl:
     def get_param(self, name: str) -> float:
         if name not in self.ap.registry.index:
             raise KeyError(name)
-        return self.ap.registry.get(self.ap.tree, name)
+        return self.ap.params.value(name)  # a reboot-only parameter: the stored value
 
     def set_param(self, name: str, value: float) -> str | None:
         result, text = self.ap.set_param(name, value, persist=True)
@@ -403,6 +392,9 @@ class SimControl:
         else:
             return f"unknown action {action}"
         return None
+
+    def rotor_count(self) -> int:
+        return len(self.ap.tree.config.airframe.motors)
 
     def add_param_listener(self, callback: Callable[[str, float], None]) -> None:
         self.ap.param_listeners.append(callback)

@@ -1,28 +1,30 @@
-"""The vehicle: plant, mixer, controller and reference shaping, stepped together.
+"""The vehicle: one multirotor flown by the core, and the records it reports.
 
-``Vehicle.step(dt_s, setpoint, env)`` is the whole flight core for one tick. It is pure and
-deterministic: simulation time is kept here, randomness lives in the environment's
-generator, and nothing reads a clock or a socket. ``Vehicle.signals()`` returns what the
-rest of mavhexa shows (telemetry, web frames, reports, tests); none of them reach inside.
+``Vehicle.step(dt_s, setpoint, env)`` is the whole flight core for one tick
+(:func:`mavhexa.core.tick.tick`). It is pure and deterministic: simulation time is kept in
+the state, randomness comes from the environment's generator, and nothing reads a clock or
+a socket. ``Vehicle.signals()`` returns what the rest of mavhexa shows (telemetry, web frames,
+reports, tests); none of them reach inside.
 """
 
 from __future__ import annotations
 
-import math
+import struct
 from dataclasses import dataclass
 
-from mavhexa.control.base import ZERO3, Controller, ControlOutput, DisturbanceTruth
-from mavhexa.control.guidance import Reference, Shaper, shape_xy
-from mavhexa.control.pid import PidController
-from mavhexa.control.smc import SlidingModeController
-from mavhexa.frames import dcm_from_quat, mat_t_vec
+import numpy as np
+
+from mavhexa.core import jit, layout as L
+from mavhexa.core.mixer import MIX_SCALES, MIX_WRENCH
+from mavhexa.core.pack import constants, initial_state, state_size
+from mavhexa.core.plant import kinematics
+from mavhexa.core.tick import tick
 from mavhexa.model.environment import EnvSample, Environment
-from mavhexa.model.plant import PLANTS, Kinematics
-from mavhexa.model.rotors import Mixer, MixResult, hover_speed_rad_s
+from mavhexa.model.rotors import hover_speed_rad_s
 from mavhexa.params import Config
 
 Vec3 = tuple[float, float, float]
-CONTROLLERS: dict[str, type[Controller]] = {"smc": SlidingModeController, "pid": PidController}
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,6 +35,69 @@ class Setpoint:
     yaw_rad: float = 0.0
     vel_ff_ned_m_s: Vec3 = ZERO3
     yaw_rate_ff_rad_s: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Kinematics:
+    """The plant state in named, model-independent form."""
+
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    quat: tuple[float, float, float, float]
+    euler_rad: Vec3
+    rate_frd_rad_s: Vec3
+    euler_rate_rad_s: Vec3
+    omega_rad_s: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """What the controllers track: shaped position and yaw with derivatives (NED, rad)."""
+
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    acc_ned_m_s2: Vec3
+    yaw_rad: float
+    yaw_rate_rad_s: float
+    yaw_acc_rad_s2: float
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """One control update: commands and the internal signals worth showing."""
+
+    thrust_n: float
+    moment_frd_nm: Vec3
+    u_thrust_ned_m_s2: Vec3  # U_x, U_y, U_z: commanded thrust acceleration, NED
+    u_ang_rad_s2: Vec3  # U_p, U_q, U_r = M / J (the paper's definition)
+    attitude_sp_rad: Vec3  # filtered roll, pitch set points and the yaw reference
+    attitude_sp_rate_rad_s: Vec3
+    surfaces: tuple[float, float, float, float, float, float]  # S_x, S_y, S_z, S_roll, S_pitch, S_yaw
+    dist_acc_est_ned_m_s2: Vec3
+    dist_ang_est_rad_s2: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class MixResult:
+    """What the mixer commanded and how much of the demand it could honour."""
+
+    omega_cmd_rad_s: tuple[float, ...]
+    wrench: tuple[float, float, float, float]  # achieved (thrust N, roll, pitch, yaw N m)
+    thrust_scale: float  # 1 = thrust as asked
+    attitude_scale: float  # 1 = roll/pitch moments as asked
+    yaw_scale: float  # 1 = yaw moment as asked
+
+    @property
+    def saturated(self) -> bool:
+        return self.thrust_scale != 1.0 or self.attitude_scale != 1.0 or self.yaw_scale != 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class DisturbanceTruth:
+    """The true lumped disturbances in the observer's coordinates (for 'oracle' and plots)."""
+
+    acc_ned_m_s2: Vec3  # F_d / m + (k_t / m) v_wind
+    ang_rad_s2: Vec3  # J^-1 C_n^b M_d (full model) or M_d / J about the Euler axes (paper)
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,36 +119,78 @@ class Signals:
     nan_rejects: int
 
 
+_RUN0, _RUN1 = L.SIGNALS_RUN
+_RUN = struct.Struct(f"{_RUN1 - _RUN0}d")  # the signals run, unpacked to floats in one go
+
+
+def _part(s: tuple[float, ...], start: int, n: int, step: int = 1) -> tuple[float, ...]:
+    return s[start - _RUN0:start - _RUN0 + n * step:step]
+
+
+def _kin_record(s: tuple[float, ...], n: int) -> Kinematics:
+    """Kinematics of the unpacked signals run."""
+    return Kinematics(_part(s, L.K_POS, 3), _part(s, L.K_VEL, 3), _part(s, L.K_QUAT, 4),
+                      _part(s, L.K_EUL, 3), _part(s, L.K_RATE, 3), _part(s, L.K_EUL_RATE, 3),
+                      _part(s, L.K_OMEGA, n))  # type: ignore[arg-type]
+
+
 class Vehicle:
-    """A hexacopter flying under its autopilot core, from a state, set points and an environment."""
+    """A multirotor flying under its autopilot core, from a state, set points and an environment.
+
+    ``st`` and ``c`` are its state and constants buffers (float64 arrays, layouts in
+    :mod:`mavhexa.core.layout`); ``x`` is a view of the plant state in them: after editing it,
+    call :meth:`update_kinematics`.
+    """
 
     def __init__(self, config: Config, pos_ned_m: Vec3 = ZERO3, yaw_rad: float = 0.0,
                  hovering: bool = False) -> None:
         self.config = config
-        sim = config.sim
-        self.plant = PLANTS[sim.model](config.airframe, config.rotor)
-        self.controller = CONTROLLERS[sim.controller](config, euler_axes=sim.model == "paper")
-        self.mixer = Mixer(config.airframe, config.rotor)
-        self.integrator = sim.integrator
-        omega0 = hover_speed_rad_s(config.airframe) if hovering else 0.0
-        self.x = self.plant.initial_state(pos_ned_m, yaw_rad, omega0)
-        self.time_s = 0.0
-        self.on_ground = not hovering and pos_ned_m[2] >= 0.0
+        self.motors = config.airframe.motors
         self.failed: frozenset[int] = frozenset()
         self._reallocate = True
-        self.nan_rejects = 0
-        g = config.guidance
-        self._shapers = [Shaper(p, g.pos_gain_1_s) for p in pos_ned_m]
-        self._yaw_shaper = Shaper(yaw_rad, g.yaw_gain_1_s, angular=True)
-        self.kin = self.plant.kinematics(self.x)
-        self.controller.reset(self.kin)
+        self.c = constants(config)
+        omega0 = hover_speed_rad_s(config.airframe, len(self.motors)) if hovering else 0.0
+        self.st = initial_state(self.c, pos_ned_m, yaw_rad, omega0,
+                                on_ground=not hovering and pos_ned_m[2] >= 0.0)
+        self._nx = state_size(L.Model(int(self.c[L.C_MODEL])), len(self.motors))
         self._setpoint: Setpoint | None = None
-        self._ref = self._reference()
-        self._out: ControlOutput | None = None
-        self._mix: MixResult | None = None
-        self._cmd: tuple[float, ...] = (0.0,) * len(self.mixer.motors)
+        self._sp_loaded: Setpoint | None = None
         self._env = EnvSample(ZERO3, ZERO3, ZERO3)
-        self._truth = DisturbanceTruth(ZERO3, ZERO3)
+        self._kin: Kinematics | None = None
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def x(self) -> np.ndarray:
+        """The plant state (layouts in :mod:`mavhexa.core.plant`), a view into ``st``."""
+        return self.st[L.S_X:L.S_X + self._nx]
+
+    @property
+    def kin(self) -> Kinematics:
+        """The plant state in named form, after the latest step."""
+        if self._kin is None:
+            self._kin = _kin_record(_RUN.unpack_from(self.st, 8 * _RUN0), len(self.motors))
+        return self._kin
+
+    def update_kinematics(self) -> None:
+        """Recompute the named state after ``x`` was edited in place."""
+        kinematics(self.st, self.c)
+        self._kin = None
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time, s."""
+        return float(self.st[L.F_TIME])
+
+    @property
+    def on_ground(self) -> bool:
+        """Resting on the ground (z = 0) after the latest step."""
+        return bool(self.st[L.F_GROUND] != 0.0)
+
+    @property
+    def nan_rejects(self) -> int:
+        """Steps whose new state was not finite, and so was dropped."""
+        return int(self.st[L.F_NAN])
 
     # ------------------------------------------------------------------ commands
 
@@ -91,102 +198,77 @@ class Vehicle:
         """Apply changed parameters live, keeping the flight state.
 
         Gains, limits, airframe and rotor values take effect at the next step. The plant
-        model and the controller type cannot change in flight (``ValueError``).
+        model, the controller type and the frame cannot change in flight (``ValueError``).
         """
         old = self.config
-        if (config.sim.model, config.sim.controller) != (old.sim.model, old.sim.controller):
-            raise ValueError("sim.model and sim.controller are fixed at start-up")
+        if ((config.sim.model, config.sim.controller, config.airframe.motors)
+                != (old.sim.model, old.sim.controller, old.airframe.motors)):
+            raise ValueError("sim.model, sim.controller and the frame are fixed at start-up")
         self.config = config
-        self.integrator = config.sim.integrator
-        if (config.airframe, config.rotor) != (old.airframe, old.rotor):
-            self.plant = PLANTS[config.sim.model](config.airframe, config.rotor)
-            self.mixer = Mixer(config.airframe, config.rotor)
-            self.mixer.set_failed(self.failed if self._reallocate else ())
-        self.controller.configure(config)
-        g = config.guidance
-        for shaper in self._shapers:
-            shaper.k = g.pos_gain_1_s
-        self._yaw_shaper.k = g.yaw_gain_1_s
+        self._pack()
 
     def fail_rotors(self, motor_indices, reallocate: bool = True) -> None:
         """Rotors (0-based) that produce nothing from now on; ``reallocate`` tells the mixer."""
         self.failed = frozenset(int(i) for i in motor_indices)
         self._reallocate = reallocate
-        self.mixer.set_failed(self.failed if reallocate else ())
+        self._pack()
+
+    def _pack(self) -> None:
+        self.c[:] = constants(self.config, sorted(self.failed), self._reallocate)
 
     # ------------------------------------------------------------------ stepping
 
     def step(self, dt_s: float, setpoint: Setpoint | None, env: Environment) -> None:
         """Advance the vehicle by ``dt_s``; ``setpoint=None`` means disarmed (motors off)."""
-        kin = self.kin
-        sample = env.sample(self.time_s, dt_s, kin.pos_ned_m, kin.vel_ned_m_s)
-        self._env = sample
-        self._truth = truth = self._disturbance_truth(sample, kin)
-        if setpoint is None:
-            if self._setpoint is not None or self._out is not None:
-                self._hold_reference_here()
-            cmd = [0.0] * len(self.mixer.motors)
-            self._out, self._mix = None, None
-        else:
-            if self._setpoint is None:
-                self._hold_reference_here()
-            self._shape(setpoint, dt_s)
-            out = self.controller.update(dt_s, kin, self._ref, self.plant.rotor_wrench(kin.omega_rad_s),
-                                         self.on_ground, truth)
-            mix = self.mixer.mix(out.thrust_n, *out.moment_frd_nm)
-            cmd = list(mix.omega_cmd_rad_s)
-            self._out, self._mix = out, mix
-        for i in self.failed:
-            cmd[i] = 0.0
+        st = self.st
+        if setpoint is not None and setpoint is not self._sp_loaded:
+            st[L.S_SP:L.S_SP + 8] = (*setpoint.pos_ned_m, setpoint.yaw_rad,
+                                     *setpoint.vel_ff_ned_m_s, setpoint.yaw_rate_ff_rad_s)
+            self._sp_loaded = setpoint
+        self.advance(dt_s, setpoint is not None, env)
         self._setpoint = setpoint
-        self._cmd = tuple(cmd)
-        x, on_ground = self.plant.step(self.x, cmd, sample, dt_s, self.integrator)
-        if all(map(math.isfinite, x)):
-            self.x, self.on_ground = x, on_ground
-        else:  # NaN guard: a non-finite state is never kept
-            self.nan_rejects += 1
-        self.time_s += dt_s
-        self.kin = self.plant.kinematics(self.x)
+
+    def advance(self, dt_s: float, armed: bool, env: Environment) -> None:
+        """One tick towards the set point block already in ``st`` (armed), or motors off."""
+        st = self.st
+        if jit.HAVE_NUMBA:
+            result = tick(st, self.c, env.es, env.ec, float(dt_s), armed)
+        else:  # plain Python runs faster on lists than on numpy scalars
+            s = st.tolist()
+            result = tick(s, self.c.tolist(), env.es, env.ec, float(dt_s), armed)
+            st[:] = s
+        if result & L.NEED_NOISE:
+            env.refill()
+        self._kin = None
+
+    def forget_records(self) -> None:
+        """Drop the cached named state (after the buffers were stepped from outside)."""
+        self._kin = None
 
     def signals(self) -> Signals:
         """What happened in the latest step, for telemetry, plots and tests."""
-        return Signals(self.time_s, self.kin, self.on_ground, self._setpoint is not None,
-                       self._setpoint, self._ref, self._out, self._mix, self._cmd, self._env,
-                       self._truth, self.failed, self.nan_rejects)
-
-    # ------------------------------------------------------------------ internals
-
-    def _hold_reference_here(self) -> None:
-        kin = self.kin
-        for shaper, p in zip(self._shapers, kin.pos_ned_m):
-            shaper.reset(p)
-        self._yaw_shaper.reset(kin.euler_rad[2])
-        self.controller.reset(kin)
-        self._ref = self._reference()
-
-    def _shape(self, sp: Setpoint, dt_s: float) -> None:
-        g = self.config.guidance
-        sx, sy, sz = self._shapers
-        shape_xy(sx, sy, sp.pos_ned_m[0], sp.pos_ned_m[1], dt_s, g.speed_xy_max_m_s,
-                 g.accel_xy_max_m_s2, sp.vel_ff_ned_m_s[0], sp.vel_ff_ned_m_s[1])
-        sz.update(sp.pos_ned_m[2], dt_s, -g.speed_up_max_m_s, g.speed_down_max_m_s,
-                  g.accel_z_max_m_s2, sp.vel_ff_ned_m_s[2])
-        self._yaw_shaper.update(sp.yaw_rad, dt_s, -g.yaw_rate_max_rad_s, g.yaw_rate_max_rad_s,
-                                g.yaw_accel_max_rad_s2, sp.yaw_rate_ff_rad_s)
-        self._ref = self._reference()
-
-    def _reference(self) -> Reference:
-        s, y = self._shapers, self._yaw_shaper
-        return Reference((s[0].value, s[1].value, s[2].value), (s[0].rate, s[1].rate, s[2].rate),
-                         (s[0].acc, s[1].acc, s[2].acc), y.value, y.rate, y.acc)
-
-    def _disturbance_truth(self, env: EnvSample, kin: Kinematics) -> DisturbanceTruth:
-        a = self.config.airframe
-        k = a.drag_n_s_m / a.mass_kg
-        acc = tuple(f / a.mass_kg + k * w for f, w in zip(env.force_ned_n, env.wind_ned_m_s))
-        if self.plant.model == "paper":
-            m = env.moment_ned_nm
-        else:
-            m = mat_t_vec(dcm_from_quat(kin.quat), env.moment_ned_nm)
-        ang = (m[0] / a.ixx_kg_m2, m[1] / a.iyy_kg_m2, m[2] / a.izz_kg_m2)
-        return DisturbanceTruth(acc, ang)  # type: ignore[arg-type]
+        s = _RUN.unpack_from(self.st, 8 * _RUN0)
+        n = len(self.motors)
+        armed = bool(self.st[L.F_ARMED] != 0.0)
+        control = mix = None
+        if armed:
+            o = L.S_OUT
+            control = ControlOutput(
+                s[o + L.O_THRUST - _RUN0], _part(s, o + L.O_MOMENT, 3), _part(s, o + L.O_U_THRUST, 3),
+                _part(s, o + L.O_U_ANG, 3), _part(s, o + L.O_ATT_SP, 3), _part(s, o + L.O_ATT_RATE, 3),
+                _part(s, o + L.O_SURF, 6), _part(s, o + L.O_D_ACC, 3),
+                _part(s, o + L.O_D_ANG, 3))  # type: ignore[arg-type]
+            mix = MixResult(_part(s, L.S_MIX, n), _part(s, L.S_MIX + MIX_WRENCH, 4),
+                            *_part(s, L.S_MIX + MIX_SCALES, 3))  # type: ignore[arg-type]
+        sh = L.S_SHAPER - _RUN0
+        ref = Reference(_part(s, L.S_SHAPER, 3, 3), _part(s, L.S_SHAPER + 1, 3, 3),
+                        _part(s, L.S_SHAPER + 2, 3, 3), s[sh + 9], s[sh + 10],
+                        s[sh + 11])  # type: ignore[arg-type]
+        if self._kin is None:
+            self._kin = _kin_record(s, n)
+        e = L.S_ENV
+        self._env = EnvSample(_part(s, e, 3), _part(s, e + 3, 3), _part(s, e + 6, 3))  # type: ignore[arg-type]
+        truth = DisturbanceTruth(_part(s, L.S_TRUTH, 3), _part(s, L.S_TRUTH + 3, 3))  # type: ignore[arg-type]
+        return Signals(self.time_s, self._kin, self.on_ground, armed, self._setpoint, ref,
+                       control, mix, _part(s, L.S_CMD, n), self._env, truth, self.failed,
+                       self.nan_rejects)

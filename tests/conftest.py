@@ -7,6 +7,17 @@ from mavhexa.model.environment import Environment
 from mavhexa.params import Config, EnvironmentParams
 
 
+def pytest_sessionstart(session):
+    """Compile the flight core before any test starts a vehicle process: numba caches it on disk,
+    but a cold compile takes longer than a process test waits for its first heartbeat."""
+    from mavhexa.core import jit
+    if jit.HAVE_NUMBA:
+        from mavhexa.vehicle import Setpoint, Vehicle
+        cfg = Config()
+        Vehicle(cfg).step(1.0 / cfg.sim.rate_hz, Setpoint((0.0, 0.0, -1.0)),
+                          Environment(cfg.environment, np.random.default_rng(0)))
+
+
 @pytest.fixture
 def calm():
     """An environment with no wind and no disturbance."""

@@ -7,9 +7,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = ("tick_us", "plant_step_us", "tick_us_reference", "plant_step_us_reference",
-        "numba_import_s", "first_tick_s")
+KEYS = ("tick_us", "tick_us_pid", "tick_us_rotor_failed", "rotor_failed_saturated_fraction",
+        "plant_step_us", "kernel_tick_us", "env_sample_us", "signals_us", "realtime_factor",
+        "tick_us_plain", "first_tick_s")
+NUMBA_KEYS = ("numba_import_s", "call_overhead_us")  # None without numba
+PROCESS_KEYS = ("startup_s", "rtf_max", "jitter_p50_ms", "jitter_p99_ms", "ack_rtt_p50_ms",
+                "ack_rtt_p99_ms")
+BATCH_N = ("1", "10", "100", "1000", "10000")
+BATCH_N_PLAIN = ("1", "10", "100")
 
 
 def run_bench(*args: str) -> subprocess.CompletedProcess:
@@ -18,18 +26,45 @@ def run_bench(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
-def test_quick_json_has_every_figure_positive_and_finite():
-    out = run_bench("--json", "--quick")
+def positive(value) -> bool:
+    return isinstance(value, float) and math.isfinite(value) and value > 0.0
+
+
+@pytest.fixture(scope="module")
+def quick() -> dict:
+    out = run_bench("--json", "--quick")  # about 15 s on 2 cores, the process figures included
     assert out.returncode == 0, out.stderr
-    result = json.loads(out.stdout)
-    assert isinstance(result["jit"], bool)
-    for key in KEYS:
-        value = result[key]
-        if key == "numba_import_s" and value is None:
-            continue  # numba is not installed
-        assert isinstance(value, float) and math.isfinite(value) and value > 0.0, (key, value)
+    return json.loads(out.stdout)
+
+
+def test_quick_json_has_every_figure_positive_and_finite(quick):
+    assert isinstance(quick["jit"], bool)
+    assert isinstance(quick["python"], str) and quick["python"].startswith("3.")
+    assert isinstance(quick["cores"], int) and quick["cores"] >= 1
+    for key in KEYS + PROCESS_KEYS:
+        assert positive(quick[key]), (key, quick.get(key))
+    for key in NUMBA_KEYS:
+        assert positive(quick[key]) if quick["jit"] else quick[key] is None, (key, quick[key])
+    assert quick["rotor_failed_saturated_fraction"] <= 1.0
+    assert "first_tick_cold_s" not in quick and "process_error" not in quick
+
+
+def test_quick_json_has_the_batch_at_every_n(quick):
+    for key, sizes in (("batch_vehicle_steps_per_s", BATCH_N),
+                       ("batch_vehicle_steps_per_s_plain", BATCH_N_PLAIN)):
+        assert tuple(quick[key]) == sizes, key
+        for n, value in quick[key].items():
+            assert positive(value), (key, n, value)
+
+
+def test_table_and_no_process():
+    out = run_bench("--quick", "--no-process")
+    assert out.returncode == 0, out.stderr
+    assert "Vehicle.step, SMC" in out.stdout and "N=10000" in out.stdout
+    assert "vehicle process" not in out.stdout
 
 
 def test_help():
     out = run_bench("--help")
-    assert out.returncode == 0 and "--quick" in out.stdout and "--json" in out.stdout
+    assert out.returncode == 0
+    assert all(flag in out.stdout for flag in ("--quick", "--json", "--cold", "--no-process"))

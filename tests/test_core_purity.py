@@ -6,8 +6,8 @@ import pathlib
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "mavhexa"
-CORE = [ROOT / "params.py", ROOT / "frames.py", ROOT / "vehicle.py", ROOT / "fast.py",
-        *sorted((ROOT / "model").glob("*.py")), *sorted((ROOT / "control").glob("*.py")),
+CORE = [ROOT / "params.py", ROOT / "frames.py", ROOT / "vehicle.py", ROOT / "batch.py",
+        *sorted((ROOT / "model").glob("*.py")), *sorted((ROOT / "core").glob("*.py")),
         ROOT / "link" / "codec.py", ROOT / "link" / "signing.py", ROOT / "autopilot" / "rejects.py",
         ROOT / "autopilot" / "failsafe.py"]
 FORBIDDEN_MODULES = {"asyncio", "socket", "time", "random", "datetime", "threading", "select",

@@ -2,6 +2,7 @@ import math
 
 import pytest
 
+from mavhexa.model.motors import HEXA_PLUS, frame_motors
 from mavhexa.model.rotors import hover_speed_rad_s
 from mavhexa.params import Airframe, Config, ConfigError, load_config
 
@@ -12,6 +13,14 @@ def test_table1_derived_constants():
     assert a.kq_nm_per_rad2_s2 == pytest.approx(3.2130e-7, rel=1e-4)
     assert hover_speed_rad_s(a) == pytest.approx(465.9, abs=0.05)
     assert a.mass_kg * a.gravity_m_s2 / 6 == pytest.approx(6.537, abs=1e-3)
+
+
+def test_the_frame_is_chosen_by_ardupilots_numbers(tmp_path):
+    assert (Airframe().frame_class, Airframe().frame_type) == (2, 0) and Airframe().motors == HEXA_PLUS
+    f = tmp_path / "c.toml"
+    f.write_text("[airframe]\nframe_class = 1\nframe_type = 1\n")
+    a = load_config(f).airframe
+    assert a.motors == frame_motors(1, 1) and len(a.motors) == 4
 
 
 def test_toml_overrides_field_by_field(tmp_path):
@@ -34,6 +43,9 @@ def test_toml_overrides_field_by_field(tmp_path):
      ["environment.disturbances[0].vector_ned", "3 finite numbers"]),
     ("[environment]\nwind_speed_m_s = 500\n", ["environment.wind_speed_m_s", "[0.0, 50.0] m/s"]),
     ("airframe = 3\n", ["airframe", "table"]),
+    ("[airframe]\nframe_class = 4\n", ["airframe.frame_class = 4", "frame_type = 0", "1/0 QUAD/PLUS",
+                                        "3/1 OCTA/X"]),
+    ("[airframe]\nframe_type = 20\n", ["airframe.frame_type", "[0, 19]"]),
     ("[airframe\n", ["not valid TOML"]),
 ])
 def test_bad_config_names_key_and_range(tmp_path, text, words):

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from mavhexa.core.layout import C_INV_TAU
 from mavhexa.model.environment import Environment
 from mavhexa.params import Config
 from mavhexa.vehicle import Setpoint, Vehicle
@@ -70,18 +71,19 @@ def test_disarmed_means_motors_off_and_it_falls(calm):
     assert v.on_ground
 
 
-def test_nan_guard_never_keeps_a_non_finite_state(calm, monkeypatch):
+def test_nan_guard_never_keeps_a_non_finite_state(calm):
+    """A step whose new state is not finite is dropped (here: a NaN motor time constant)."""
     v = Vehicle(Config(), (0.0, 0.0, -10.0), 0.0, hovering=True)
     sp = Setpoint((0.0, 0.0, -10.0), 0.0)
     fly(v, calm, 0.1, sp)
-    before = list(v.x)
-    real_step = v.plant.step
-    monkeypatch.setattr(v.plant, "step", lambda x, *a, **k: ([math.nan] * len(x), False))
+    before = v.x.copy()
+    good = v.c[C_INV_TAU]
+    v.c[C_INV_TAU] = math.nan
     fly(v, calm, 0.01, sp)
-    assert v.nan_rejects == 4 and v.x == before
-    monkeypatch.setattr(v.plant, "step", real_step)
+    assert v.nan_rejects == 4 and np.array_equal(v.x, before)
+    v.c[C_INV_TAU] = good
     fly(v, calm, 1.0, sp)
-    assert all(map(math.isfinite, v.x))
+    assert np.all(np.isfinite(v.x)) and v.nan_rejects == 4
 
 
 def test_live_parameter_change_keeps_flying(calm):
@@ -127,3 +129,14 @@ def test_a_horizontal_move_is_flown_straight_at_the_speed_limit(calm, north, eas
         off_line = max(off_line, abs(r.pos_ned_m[0] * east - r.pos_ned_m[1] * north) / dist)
     assert limit * 0.99 < top <= limit * (1 + 1e-9) and off_line < 1e-9
     assert math.dist(v.signals().kin.pos_ned_m, (north, east, -10.0)) < 0.05
+
+
+@pytest.mark.parametrize("frame", [(1, 0), (1, 1), (2, 1), (3, 0), (3, 1)])
+def test_every_frame_of_the_table_takes_off_and_flies_to_a_set_point(frame, calm):
+    """The rotor count and geometry come from FRAME_CLASS / FRAME_TYPE alone."""
+    cfg = Config.from_dict({"airframe": {"frame_class": frame[0], "frame_type": frame[1]}})
+    v = Vehicle(cfg)
+    fly(v, calm, 15.0, Setpoint((3.0, -2.0, -8.0), 1.0))
+    assert np.allclose(v.kin.pos_ned_m, (3.0, -2.0, -8.0), atol=0.02)
+    assert v.kin.euler_rad[2] == pytest.approx(1.0, abs=0.01)
+    assert len(v.signals().omega_cmd_rad_s) == len(cfg.airframe.motors)

@@ -22,12 +22,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness.fuzz import ALT_M, Hovering
 from mavhexa.autopilot.modes import Mode
+from mavhexa.params import Airframe
 from mavhexa.testing import LockstepSim
 
 m = mavlink
 SAMPLE_S = 0.05
 CONTACT_M = 0.05  # this close to the ground counts as touching it
 HOVER_NED_M = (0.0, 0.0, -ALT_M)
+#: the campaign flies the default frame, the paper's HEXA/PLUS; the pairs are its motor indices
+ROTORS = len(Airframe().motors)
 OPPOSITE_PAIRS = ((0, 1), (2, 3), (4, 5))  # motor indices 180 deg apart (paper motors 1-2, 3-4, 5-6)
 ADJACENT_PAIR = (2, 5)                     # 60 deg apart (motors 3 and 6): for contrast
 
@@ -332,7 +335,7 @@ def _heartbeats_until(conn, speedup: float, sim_s: float) -> float:
 def campaign(full: bool = False, process: bool = True) -> list[dict]:
     """Every scenario, in order (``process``: also the speed-up 50 process run)."""
     out = [gcs_loss(1), gcs_loss(5), gcs_loss(0)]
-    out += [rotor_failure(i) for i in range(6)]
+    out += [rotor_failure(i) for i in range(ROTORS)]
     out += [two_rotors(p) for p in (*OPPOSITE_PAIRS, ADJACENT_PAIR)]
     out += [battery(), fence(), gust((200.0, 0.0, 0.0), 0.5), gust((400.0, 0.0, 0.0), 1.0),
             gust((0.0, 0.0, -400.0), 1.0), ground_contact("fast_land"), ground_contact("free_fall")]

@@ -47,7 +47,8 @@ from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View,
 from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.link.signing import Signing, apply_setup_signing
 from mavhexa.model.environment import Environment
-from mavhexa.model.rotors import HEXA_PLUS, thrust_n
+from mavhexa.model.motors import frame_name
+from mavhexa.model.rotors import thrust_n
 from mavhexa.params import Disturbance
 from mavhexa.vehicle import Setpoint, Vehicle
 
@@ -73,7 +74,6 @@ class Autopilot:
 
     def __init__(self, tree: Tree | None = None, *, home: tuple[float, ...] = DEFAULT_HOME,
                  sysid: int = 1, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1, seed: int = 0,
-                 make_vehicle: Callable[..., Any] = Vehicle,
                  persist: Callable[[Tree], None] | None = None) -> None:
         tree = Tree() if tree is None else tree
         self.tree = tree
@@ -83,7 +83,7 @@ class Autopilot:
         self.origin: Geo = (lat, lon, alt)
         self.home: Geo = self.origin
         self.home_ned_m = (0.0, 0.0, 0.0)
-        self._make_vehicle, self._seed = make_vehicle, seed
+        self._seed = seed
         self._yaw0 = yaw
         self._events: list[tuple[int, str]] = []
         self._pending: list[Out] = []  # messages queued by actions, sent with the next replies
@@ -104,7 +104,7 @@ class Autopilot:
         self.registry = ParamRegistry()
         self.params = ParamService(self.registry, lambda: self.tree,
                                    lambda t: self.apply_tree(t, announce=False), self.notify,
-                                   self._store)
+                                   self._store, lambda: self.stored_tree)
         self.telemetry = Telemetry()
         self.counters = {"handled": 0, "wrong_target": 0, "setpoints_refused": 0,
                          "setpoints_ignored": 0, "nan_setpoints": 0}
@@ -118,7 +118,7 @@ class Autopilot:
         tree = self.tree
         self.time_s = 0.0
         self.home, self.home_ned_m = self.origin, (0.0, 0.0, 0.0)
-        self.vehicle = self._make_vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0)
+        self.vehicle = Vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0)
         self.env = Environment(tree.config.environment, np.random.default_rng(self._seed))
         self.battery = Battery(tree.settings.battery)
         self.failsafe = Failsafe(tree.settings.failsafe, tree.settings.battery)
@@ -305,19 +305,20 @@ class Autopilot:
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
                     enabled, health, r.omega_max_rad_s,
-                    thrust_n(a, r.omega_max_rad_s),
+                    thrust_n(a, r.omega_max_rad_s, len(a.motors)),
                     mission=self.missions.runner.status(),
                     rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
                     rc_us=self.rc.pulses_us(self.time_s),
                     accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat), force),
-                    state_healthy=fs.healthy(self.time_s))
+                    state_healthy=fs.healthy(self.time_s), rotors=len(a.motors))
 
     # ------------------------------------------------------------------ actions (commands use these)
 
     def banner_messages(self) -> list[Any]:
         """The banner as STATUSTEXTs (ArduPilot sends it at boot and on DO_SEND_BANNER)."""
+        a = self.tree.config.airframe
         return [mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, t.encode(), 0, 0)
-                for t in banner()]
+                for t in banner(frame_name(a.frame_class, a.frame_type))]
 
     def notify(self, severity: int, text: str) -> None:
         """Queue a STATUSTEXT for every peer; while a message is handled, only if the
@@ -373,8 +374,14 @@ class Autopilot:
 
     def set_param(self, name: str, value: float, persist: bool = False) -> tuple[int, str]:
         """Change one parameter (from a command or the dashboard): every peer gets PARAM_VALUE;
-        ``persist`` saves it like a PARAM_SET."""
+        ``persist`` saves it like a PARAM_SET. A reboot-only parameter (FRAME_CLASS) is always
+        stored, and applied at the next reboot."""
         try:
+            if self.registry.reboot_required(name):
+                stored = self.params.store_for_reboot(name, value)
+                index = self.registry.index[name]
+                self._pending.append((None, self.registry.value_message(stored, index)))
+                return mavlink.MAV_RESULT_ACCEPTED, ""
             self.apply_tree(self.registry.set(self.tree, name, value))
         except ValueError as exc:
             return mavlink.MAV_RESULT_DENIED, str(exc)
@@ -385,10 +392,20 @@ class Autopilot:
     def _store(self, tree: Tree, name: str) -> None:
         """Keep parameter ``name`` of ``tree`` in the storage, as ArduPilot stores each
         parameter set (other live changes are not stored); and in the shell's file, if any."""
+        reg = self.registry
         try:
-            self.stored_tree = self.registry.set(self.stored_tree, name, self.registry.get(tree, name))
-        except ValueError:  # it fits only with the live tree's other values: store them all
-            self.stored_tree = tree
+            self.stored_tree = reg.set(self.stored_tree, name, reg.get(tree, name))
+        except ValueError:  # it fits only with the live tree's other values: store them all,
+            stored = tree   # but the reboot-only values stored and not yet applied
+            for other in reg.reboot_names:
+                try:
+                    stored = reg.set(stored, other, reg.get(self.stored_tree, other))
+                except ValueError:
+                    pass
+            self.stored_tree = stored
+        if reg.reboot_required(name):  # not applied: the listeners hear of it now
+            for listener in self.param_listeners:
+                listener(name, reg.get(self.stored_tree, name))
         if self._persist is not None:
             self._persist(self.stored_tree)
 
@@ -414,6 +431,10 @@ class Autopilot:
                 self.env.set_params(tree.config.environment)
         self.tree = tree
         self._configure(tree, old)
+        self._changed(old, tree, announce)
+
+    def _changed(self, old: Tree, tree: Tree, announce: bool) -> None:
+        """Tell the listeners of every parameter that differs (``announce``: every peer too)."""
         before, after = self.registry.values(old), self.registry.values(tree)
         for name, value in after.items():
             if before[name] != value:
@@ -438,10 +459,10 @@ class Autopilot:
         env = tree.config.environment
         if env.disturbances:
             tree = replace(tree, config=replace(tree.config, environment=replace(env, disturbances=())))
-        if tree != self.tree:
-            self.apply_tree(tree, announce=False)
-        self._start()
-        self._configure(self.tree, None)
+        old, self.tree = self.tree, tree
+        self._start()  # a new vehicle and environment from the tree (a new frame, after a reboot)
+        self._configure(tree, None)
+        self._changed(old, tree, announce=False)
         self.telemetry.restart(self.time_s)
         self.notify(mavlink.MAV_SEVERITY_NOTICE, text)
         if boot:  # a reboot: the banner again, as at boot
@@ -466,8 +487,8 @@ class Autopilot:
         self.battery.params = s.battery
         self._kq = tree.config.airframe.kq_nm_per_rad2_s2
         if old is None or s.faults != old.settings.faults:
-            mask = s.faults.engine_fail_mask
-            self.vehicle.fail_rotors([i for i in range(len(HEXA_PLUS)) if mask >> i & 1],
+            mask, rotors = s.faults.engine_fail_mask, len(tree.config.airframe.motors)
+            self.vehicle.fail_rotors([i for i in range(rotors) if mask >> i & 1],  # bits beyond: none
                                      reallocate=bool(s.faults.fail_reallocate))
 
     def _for_me(self, msg: Any) -> bool:

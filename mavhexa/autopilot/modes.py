@@ -580,11 +580,11 @@ def prearm_failures(mode: int, on_ground: bool, healthy: bool, config: Config,
     if not healthy:
         out.append("State not healthy (NaN guard)")
     a, r = config.airframe, config.rotor
-    weight = a.mass_kg * a.gravity_m_s2
-    max_thrust = thrust_n(a, r.omega_max_rad_s)
+    weight, rotors = a.mass_kg * a.gravity_m_s2, len(a.motors)
+    max_thrust = thrust_n(a, r.omega_max_rad_s, rotors)
     if max_thrust < 1.2 * weight:
         out.append(f"Thrust/weight {max_thrust / weight:.2f} < 1.2")
-    if thrust_n(a, r.omega_min_rad_s) >= weight:
+    if thrust_n(a, r.omega_min_rad_s, rotors) >= weight:
         out.append("SIM_MOT_WMIN lifts more than the weight: it could never descend")
     if battery_low:
         out.append("Battery low")

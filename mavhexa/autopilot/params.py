@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavhexa.autopilot.battery import BatteryParams
 from mavhexa.autopilot.failsafe import FailsafeParams
 from mavhexa.autopilot.modes import NavParams
+from mavhexa.model.motors import MAX_ROTORS
 from mavhexa.params import Config, ConfigError, Params, read_toml, spec
 
 NAME_MAX = 16
@@ -49,7 +50,8 @@ class ParamError(ValueError):
 class SimFaults(Params):
     """Injected faults."""
 
-    engine_fail_mask: int = spec(0, 0, 63, doc="bit i stops motor i+1")
+    engine_fail_mask: int = spec(0, 0, 2 ** MAX_ROTORS - 1,
+                                 doc="bit i stops motor i+1 (bits beyond the frame's motors: none)")
     fail_reallocate: int = spec(1, 0, 1, doc="1: the mixer knows about failed rotors")
 
 
@@ -99,6 +101,7 @@ class ParamDef:
     choices: tuple[str, ...] | None
     integer: bool
     doc: str
+    reboot: bool = False         # stored at once, applied at the next reboot (RebootRequired)
 
     @property
     def mav_type(self) -> int:
@@ -120,8 +123,10 @@ def _walk(tree: Tree, path: tuple[str, ...]) -> Any:
 
 
 def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
-           lo: float | None = None, hi: float | None = None, doc: str = "") -> ParamDef:
-    """A ParamDef for the field at ``dotted`` ("config.smc.x.lam", "config.environment.force_ned_n[1]")."""
+           lo: float | None = None, hi: float | None = None, doc: str = "",
+           reboot: bool = False) -> ParamDef:
+    """A ParamDef for the field at ``dotted`` ("config.smc.x.lam", "config.environment.force_ned_n[1]");
+    ``reboot``: the value is stored at once and applied at the next reboot."""
     if len(name) > NAME_MAX:
         raise ValueError(f"parameter name {name!r} is longer than {NAME_MAX}")
     item = None
@@ -141,7 +146,7 @@ def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
     if choices:
         lo, hi = 0, len(choices) - 1
     return ParamDef(name, path, item, f, scale, md.get("unit", "") if unit is None else unit,
-                    lo, hi, choices, integer, doc or md.get("doc", ""))
+                    lo, hi, choices, integer, doc or md.get("doc", ""), reboot)
 
 
 def _definitions() -> tuple[ParamDef, ...]:
@@ -154,13 +159,16 @@ def _definitions() -> tuple[ParamDef, ...]:
                       ("SIM_CT", "thrust_coeff"), ("SIM_CQ", "torque_coeff"),
                       ("SIM_RHO", "air_density_kg_m3")):
         d.append(define(name, af + key))
+    d += [define("FRAME_CLASS", af + "frame_class", reboot=True),
+          define("FRAME_TYPE", af + "frame_type", reboot=True)]
     for name, key in (("SIM_MOT_J", "inertia_kg_m2"), ("SIM_MOT_TAU", "time_constant_s"),
                       ("SIM_MOT_WMAX", "omega_max_rad_s"), ("SIM_MOT_WMIN", "omega_min_rad_s")):
         d.append(define(name, "config.rotor." + key))
     smc_doc = {"lam": "sliding surface slope lambda", "k": "reaching gain k",
-               "phi": "boundary layer width Phi"}
+               "phi": "boundary layer width Phi", "law": "law: 0 first-order SMC, 1 super-twisting",
+               "k1": "super-twisting sqrt gain k1", "k2": "super-twisting integral gain k2"}
     for axis in ("x", "y", "z", "roll", "pitch", "yaw"):
-        for gain in ("lam", "k", "phi"):
+        for gain in ("lam", "k", "phi", "law", "k1", "k2"):
             d.append(define(f"SMC_{axis.upper()}_{gain.upper()}", f"config.smc.{axis}.{gain}",
                             doc=f"SMC {axis} axis: {smc_doc[gain]}"))
     d.append(define("SMC_SWITCH", "config.smc.switching"))
@@ -238,6 +246,15 @@ class ParamRegistry:
 
     def __len__(self) -> int:
         return len(self.defs)
+
+    def reboot_required(self, name: str) -> bool:
+        """True if ``name`` is stored at once but applied only at the next reboot."""
+        return name in self.index and self.defs[self.index[name]].reboot
+
+    @property
+    def reboot_names(self) -> tuple[str, ...]:
+        """The parameters applied only at a reboot."""
+        return tuple(p.name for p in self.defs if p.reboot)
 
     def get(self, tree: Tree, name: str) -> float:
         """The wire value of ``name``."""
@@ -333,16 +350,40 @@ class ParamService:
 
     ``get_tree`` and ``apply`` read and replace the live tree; ``notify(severity, text)``
     reports refusals; ``persist(tree, name)`` (optional) is called with the new tree and the
-    parameter's name after every
-    accepted change (it must not block: the shell saves off the loop).
+    parameter's name after every accepted change (it must not block: the shell saves off the
+    loop). ``get_stored`` (optional) reads the storage a reboot loads: a reboot-only parameter
+    (:attr:`ParamDef.reboot`) is then validated against it and handed to ``persist`` without
+    being applied, and is read back (PARAM_VALUE) from it; a STATUSTEXT says a reboot applies
+    it. Without ``get_stored`` every parameter is applied live.
     """
 
     def __init__(self, registry: ParamRegistry, get_tree: Callable[[], Tree],
                  apply: Callable[[Tree], None], notify: Callable[[int, str], None],
-                 persist: Callable[[Tree, str], None] | None = None) -> None:
+                 persist: Callable[[Tree, str], None] | None = None,
+                 get_stored: Callable[[], Tree] | None = None) -> None:
         self.registry, self._get, self._apply, self._notify = registry, get_tree, apply, notify
         self.persist = persist
+        self._stored = get_stored
         self._queues: dict[Peer, deque[int]] = {}
+
+    def _deferred(self, index: int) -> bool:
+        """True if parameter ``index`` is stored for the next reboot rather than applied."""
+        return self._stored is not None and self.registry.defs[index].reboot
+
+    def _message(self, index: int, live: Tree | None = None) -> Any:
+        """PARAM_VALUE of ``index``: the stored value of a reboot-only parameter, else the live one."""
+        if self._deferred(index):
+            tree = self._stored()  # type: ignore[misc]
+        else:
+            tree = live if live is not None else self._get()
+        return self.registry.value_message(tree, index)
+
+    def value(self, name: str) -> float:
+        """The value a GCS reads for ``name`` (KeyError if unknown): the stored one for a
+        reboot-only parameter, else the live one."""
+        index = self.registry.index[name]
+        tree = self._stored() if self._deferred(index) else self._get()  # type: ignore[misc]
+        return self.registry.get(tree, name)
 
     def request_list(self, peer: Peer) -> None:
         """Queue every parameter for ``peer`` (sent PARAMS_PER_TICK at a time by :meth:`drain`)."""
@@ -356,7 +397,7 @@ class ParamService:
         for peer in list(self._queues):
             q = self._queues[peer]
             for _ in range(min(PARAMS_PER_TICK, len(q))):
-                out.append((peer, self.registry.value_message(tree, q.popleft())))
+                out.append((peer, self._message(q.popleft(), tree)))
             if not q:
                 del self._queues[peer]
         return out
@@ -372,28 +413,45 @@ class ParamService:
             index = reg.index.get(_name(msg.param_id))
         if index is None:
             return []
-        return [(peer, reg.value_message(self._get(), index))]
+        return [(peer, self._message(index))]
 
     def set(self, msg, peer: Peer) -> list[Out]:
-        """Apply a PARAM_SET; answer with PARAM_VALUE (the new value to all, or the old one to
-        the sender when refused, plus a STATUSTEXT)."""
+        """Apply a PARAM_SET (store it, for a reboot-only parameter); answer with PARAM_VALUE
+        (the new value to all, or the old one to the sender when refused, plus a STATUSTEXT)."""
         reg, name = self.registry, _name(msg.param_id)
         if name not in reg.index:
             self._notify(mavlink.MAV_SEVERITY_WARNING, f"PARAM_SET: unknown parameter {name}")
             return []
         index = reg.index[name]
-        tree = self._get()
         try:
             if msg.param_type not in NUMERIC_TYPES:
                 raise ParamError(f"{name} refused: param_type {msg.param_type} is not numeric")
-            new = reg.set(tree, name, msg.param_value)
-            self._apply(new)
+            if self._deferred(index):
+                new = self.store_for_reboot(name, msg.param_value)
+            else:
+                new = reg.set(self._get(), name, msg.param_value)
+                self._apply(new)
         except (ParamError, ValueError) as exc:
             self._notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
-            return [(peer, reg.value_message(self._get(), index))]
-        if self.persist is not None:
+            return [(peer, self._message(index))]
+        if self.persist is not None and not self._deferred(index):
             self.persist(new, name)
         return [(None, reg.value_message(new, index))]
+
+    def store_for_reboot(self, name: str, value: float) -> Tree:
+        """Set reboot-only parameter ``name`` in the storage (validated against it; ParamError
+        if refused), hand it to ``persist``, and say so when it differs from the live value;
+        the new stored tree."""
+        reg = self.registry
+        if self._stored is None or not reg.reboot_required(name):
+            raise ParamError(f"{name} is not stored for a reboot")
+        new = reg.set(self._stored(), name, value)
+        if self.persist is not None:
+            self.persist(new, name)
+        stored = reg.get(new, name)
+        if stored != reg.get(self._get(), name):
+            self._notify(mavlink.MAV_SEVERITY_NOTICE, f"{name} = {stored:g} stored: reboot to apply")
+        return new
 
 
 def _name(param_id: Any) -> str:
@@ -498,8 +556,9 @@ def markdown_table(registry: ParamRegistry | None = None) -> str:
     for p in reg.defs:
         where = ".".join(p.path[1:]) + (f"[{p.item}]" if p.item is not None else "")
         scale = f" x {p.scale:g}" if p.scale != 1.0 else ""
+        doc = p.doc + ("; applied at the next reboot" if p.reboot else "")
         rows.append(f"| `{p.name}` | {reg.get(tree, p.name):.6g} | {p.allowed()} | "
-                    f"`{p.path[0]}.{where}`{scale} | {p.doc} |")
+                    f"`{p.path[0]}.{where}`{scale} | {doc} |")
     return "\n".join(rows) + "\n"
 
 

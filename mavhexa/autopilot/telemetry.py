@@ -22,9 +22,10 @@ from pymavlink.dialects.v20 import development
 
 from mavhexa import __version__
 from mavhexa.autopilot.battery import BatteryState
-from mavhexa.autopilot.modes import STANDARD_MODE, SUPPORTED, Mode
+from mavhexa.autopilot.modes import STANDARD_MODE, SUPPORTED
 from mavhexa.autopilot.rc import CHANNELS, REST_US
 from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
+from mavhexa.model.motors import DEFAULT_FRAME, frame_motors
 from mavhexa.vehicle import Signals
 
 Msg = Any
@@ -109,6 +110,7 @@ class View:
     rc_us: tuple[int, ...] = REST_US   # RC channels 1..18 (us)
     accel_frd_m_s2: tuple[float, float, float] = (0.0, 0.0, -G0_M_S2)  # specific force, body
     state_healthy: bool = True         # no NaN-guard trip lately
+    rotors: int = len(frame_motors(*DEFAULT_FRAME))  # the configured frame's rotor count
 
 
 def _ms(v: View) -> int:
@@ -135,7 +137,7 @@ def heartbeat(v: View) -> Msg:
         | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if v.armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_HEXAROTOR,
+    return mavlink.MAVLink_heartbeat_message(mav_type(v.rotors),
                                              mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, v.mode,
                                              v.system_status, 3)
 
@@ -308,8 +310,9 @@ def nav_controller_output(v: View) -> Msg | None:
 
 
 def servo_output_raw(v: View) -> Msg:
-    """Rotor speeds as PWM, 1000 + 1000 w / w_max, in the motor table's order (paper's 1..6)."""
-    w = v.sig.kin.omega_rad_s
+    """Rotor speeds as PWM, 1000 + 1000 w / w_max, in the frame's motor order (motor 1 in
+    servo1); the channels beyond the frame's rotors are 0."""
+    w = v.sig.kin.omega_rad_s[:v.rotors]
     pwm = [int(round(1000.0 + 1000.0 * min(max(x / v.omega_max_rad_s, 0.0), 1.0))) for x in w]
     pwm = (pwm + [0] * 8)[:8]
     return mavlink.MAVLink_servo_output_raw_message(_us(v) & 0xFFFFFFFF, 0, *pwm)
@@ -374,10 +377,20 @@ def mission_current(v: View) -> Msg:
 ARDUCOPTER_VERSION = (4, 6, 0)
 
 
-def banner() -> tuple[str, ...]:
-    """The boot texts (ArduPilot's banner): the firmware line, then the frame."""
+#: HEARTBEAT type by rotor count, as ArduPilot reports its frame
+MAV_TYPES = {4: mavlink.MAV_TYPE_QUADROTOR, 6: mavlink.MAV_TYPE_HEXAROTOR, 8: mavlink.MAV_TYPE_OCTOROTOR}
+
+
+def mav_type(rotors: int) -> int:
+    """The HEARTBEAT type of a frame with ``rotors`` rotors (MAV_TYPE_GENERIC if none fits)."""
+    return MAV_TYPES.get(rotors, mavlink.MAV_TYPE_GENERIC)
+
+
+def banner(frame: str) -> tuple[str, ...]:
+    """The boot texts (ArduPilot's banner): the firmware line, then the frame ("HEXA/PLUS",
+    :func:`mavhexa.model.motors.frame_name`)."""
     return (f"ArduCopter V{'.'.join(map(str, ARDUCOPTER_VERSION))} (mavhexa {__version__})",
-            "Frame: HEXA/PLUS")
+            f"Frame: {frame}")
 
 
 def autopilot_version(v: View) -> Msg:

@@ -26,7 +26,6 @@ from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
 from mavhexa.autopilot.params import ParamRegistry, Tree
 from mavhexa.link.codec import PeerCodec
 from mavhexa.params import Config
-from mavhexa.runtime import vehicle_factory
 
 PEER = "lockstep"  # the one peer: the test
 GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -60,8 +59,7 @@ class LockstepSim:
         registry = ParamRegistry()
         for name, value in (params or {}).items():
             tree = registry.set(tree, name, value)
-        self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed,
-                                   make_vehicle=vehicle_factory())
+        self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed)
         self.dt_s = 1.0 / tree.config.sim.rate_hz
         self._codec = PeerCodec(sysid, signing=self.autopilot.signing, trusted=trusted,
                                 on_fault=self.autopilot.fault)

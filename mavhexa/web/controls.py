@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from mavhexa.model.rotors import HEXA_PLUS
+from mavhexa.model.motors import MAX_ROTORS
 from mavhexa.web.simcontrol import SimControl
 
 MAX_MESSAGE_BYTES = 2048         # larger text messages get an error frame (the link goes on)
@@ -31,7 +31,7 @@ PARAM_VALUE_MAX = 1e9            # |value| sanity bound before the registry sees
 RATE_MIN_HZ, RATE_MAX_HZ = 1.0, 200.0    # frame rate, simulation time
 GUST_FORCE_MAX_N = 1000.0        # per axis, as a scripted force disturbance allows
 GUST_DURATION_S = (0.05, 60.0)
-ROTOR_COUNT = len(HEXA_PLUS)
+ROTOR_INDEX_MAX = MAX_ROTORS - 1  # fail_rotor's bound here; the simulator's frame has the final say
 ID_MAX_CHARS = 64
 ID_INT_MAX = 2**53 - 1           # |integer id|: the largest the page's JavaScript holds exactly
 
@@ -143,7 +143,7 @@ ACTIONS: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     "resume": {},
     "reset": {},
     "gust": {"vector_ned_n": _vector3(GUST_FORCE_MAX_N), "duration_s": _number(*GUST_DURATION_S)},
-    "fail_rotor": {"index": _integer(-1, ROTOR_COUNT - 1)},
+    "fail_rotor": {"index": _integer(-1, ROTOR_INDEX_MAX)},
 }
 
 
@@ -253,7 +253,11 @@ def apply_control(request: Request, sim: SimControl, set_rate: Callable[[float],
     if isinstance(request, SetRate):
         set_rate(request.rate_hz)
         return {"type": "ack", "id": mid, "request": kind, "rate_hz": request.rate_hz}
-    refusal = sim.command(request.action, **dict(request.args))
+    args = dict(request.args)
+    if request.action == "fail_rotor" and args["index"] >= sim.rotor_count():
+        return error_message(f"fail_rotor: index must be an integer in [-1, {sim.rotor_count() - 1}]",
+                             kind, mid)
+    refusal = sim.command(request.action, **args)
     if refusal is not None:
         return error_message(f"{request.action}: {refusal}", kind, mid)
     return {"type": "ack", "id": mid, "request": kind, "action": request.action}

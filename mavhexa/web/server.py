@@ -349,7 +349,7 @@ class Dashboard:
             return
         client = _Client(ws)
         client.offer_event(frames.encode(frames.hello_message(
-            self.rate_hz, controls.MAX_MESSAGE_BYTES, controls.ROTOR_COUNT)))
+            self.rate_hz, controls.MAX_MESSAGE_BYTES, self.sim.rotor_count())))
         self._clients.append(client)
         sender = asyncio.create_task(client.send_forever())
         try:

@@ -29,7 +29,8 @@ class SimControl(Protocol):
       through the same parameter registry as MAVLink PARAM_SET, so a GCS sees PARAM_VALUE.
     - ``command(action, **kwargs)``: ``None`` if done, else the refusal reason. Actions:
       ``"pause"``, ``"resume"``, ``"reset"``, ``"gust"`` (``vector_ned_n``: 3 floats, N;
-      ``duration_s``), ``"fail_rotor"`` (``index``: 0..5, or -1 for none).
+      ``duration_s``), ``"fail_rotor"`` (``index``: 0..rotor_count() - 1, or -1 for none).
+    - ``rotor_count()``: the rotors of the configured frame (``len(config.airframe.motors)``).
     - ``add_param_listener(callback)``: ``callback(name, value)`` on every accepted
       change, from any source (MAVLink, the dashboard, a TOML reload).
     """
@@ -43,5 +44,7 @@ class SimControl(Protocol):
     def set_param(self, name: str, value: float) -> str | None: ...
 
     def command(self, action: str, **kwargs) -> str | None: ...
+
+    def rotor_count(self) -> int: ...
 
     def add_param_listener(self, callback: Callable[[str, float], None]) -> None: ...

@@ -247,9 +247,8 @@ def test_commands_never_crash_on_nan():
     assert all(math.isfinite(v) for v in ap.position_ned_m())
 
 
-def test_the_fast_vehicle_is_a_drop_in():
-    fast = pytest.importorskip("mavhexa.fast")
-    ap = Autopilot(tree(), make_vehicle=fast.make_vehicle)
+def test_live_parameters_and_a_failed_motor_through_the_autopilot():
+    ap = Autopilot(tree())
     g = Gcs(ap)
     g.guided_takeoff(8.0)
     g.set_params(SIM_WIND_SPD=5.0, SMC_Z_K=4.0, SIM_MASS=4.2)

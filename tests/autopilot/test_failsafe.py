@@ -5,6 +5,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from mavhexa.core.layout import F_NAN
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.autopilot.battery import Battery, BatteryParams
 from mavhexa.autopilot.modes import Mode
@@ -132,7 +133,7 @@ def test_nan_guard_never_hands_on_a_bad_setpoint(gcs, monkeypatch):
 
 def test_nan_guard_trip_makes_the_state_unhealthy(gcs):
     vehicle = gcs.ap.vehicle
-    vehicle.nan_rejects += 1  # as the core's guard does when a step goes non-finite
+    vehicle.st[F_NAN] += 1  # as the core's guard does when a step goes non-finite
     gcs.run(1.1)
     assert any("NaN guard" in t for t in gcs.texts())
     health = gcs.last("SYS_STATUS").onboard_control_sensors_health

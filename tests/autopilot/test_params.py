@@ -5,12 +5,13 @@ import os
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot.params import (DEFINITIONS, ParamError, ParamRegistry, Tree, apply_file, define,
                                       load_file, load_tree, save_file)
+from mavhexa.model.motors import FRAMES, frame_motors
 from mavhexa.params import ConfigError
 from tests.autopilot.conftest import Gcs
 
@@ -90,7 +91,7 @@ def test_param_set_takes_effect_live(gcs):
     gcs.run(0.5)
     assert math.hypot(*ap.signals().env.wind_ned_m_s[:2]) == pytest.approx(7.0, abs=0.01)
     param_set(gcs, "SMC_Z_K", 5.5)
-    assert ap.vehicle.controller.config.smc.z.k == 5.5
+    assert ap.vehicle.config.smc.z.k == 5.5
     param_set(gcs, "SIM_DIST_FE", 4.0)
     assert ap.env.params.force_ned_n == (0.0, 4.0, 0.0)
     param_set(gcs, "SIM_ENGINE_FAIL", 1, mavlink.MAV_PARAM_TYPE_INT32)
@@ -116,6 +117,73 @@ def test_param_set_refused_answers_the_old_value(gcs):
 def test_int_param_accepts_real32_type_like_ardupilot(gcs):
     r = param_set(gcs, "FS_GCS_ENABLE", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
     assert r[0].param_value == 1.0 and gcs.ap.tree.settings.failsafe.gcs_enable == 1
+
+
+def reboot(gcs) -> list:
+    """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, then simulation time until the vehicle is back."""
+    assert gcs.command(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    return gcs.run(3.0)
+
+
+def test_frame_type_is_stored_echoed_and_applied_at_the_next_reboot(gcs):
+    ap = gcs.ap
+    hexa_x = frame_motors(2, 1)
+    r = param_set(gcs, "FRAME_TYPE", 1, mavlink.MAV_PARAM_TYPE_INT32)
+    assert [(m.get_type(), getattr(m, "param_value", None)) for m in r][0] == ("PARAM_VALUE", 1.0)
+    assert "FRAME_TYPE = 1 stored: reboot to apply" in gcs.texts(r)
+    assert ap.stored_tree.config.airframe.frame_type == 1  # stored
+    assert ap.tree.config.airframe.frame_type == 0 and len(ap.tree.config.airframe.motors) == 6
+    assert ap.vehicle.config.airframe.frame_type == 0  # the vehicle in flight keeps its frame
+    assert read_param(gcs, "FRAME_TYPE") == 1.0  # what a GCS reads back: the stored value
+    gcs.send(gcs.tx.param_request_list_encode(1, 1))
+    listed = {m.param_id: m.param_value for m in gcs.run(1.0) if m.get_type() == "PARAM_VALUE"}
+    assert listed["FRAME_TYPE"] == 1.0 and listed["FRAME_CLASS"] == 2.0
+    assert "Frame: HEXA/PLUS" in gcs.texts(gcs.send(gcs.tx.command_long_encode(
+        1, 1, mavlink.MAV_CMD_DO_SEND_BANNER, 0, 0, 0, 0, 0, 0, 0, 0)))
+    gcs.inbox.clear()
+    after = reboot(gcs)
+    assert "Frame: HEXA/X" in gcs.texts() and "Frame: HEXA/PLUS" not in gcs.texts()
+    a = ap.tree.config.airframe
+    assert (a.frame_class, a.frame_type) == (2, 1) and a.motors == hexa_x
+    assert ap.vehicle.config.airframe.motors == hexa_x  # the rebuilt vehicle has the new geometry
+    assert read_param(gcs, "FRAME_TYPE") == 1.0
+    assert [m.type for m in after if m.get_type() == "HEARTBEAT"][-1] == mavlink.MAV_TYPE_HEXAROTOR
+    r = param_set(gcs, "FRAME_TYPE", 1, mavlink.MAV_PARAM_TYPE_INT32)  # nothing pending: no notice
+    assert [m.get_type() for m in r] == ["PARAM_VALUE"]
+
+
+def test_frame_class_changes_the_rotor_count_after_a_reboot(gcs):
+    ap = gcs.ap
+    param_set(gcs, "FRAME_CLASS", 1, mavlink.MAV_PARAM_TYPE_INT32)
+    assert len(ap.tree.config.airframe.motors) == 6
+    assert ap.view().rotors == 6
+    reboot(gcs)
+    assert "Frame: QUAD/PLUS" in gcs.texts()
+    assert ap.tree.config.airframe.motors == frame_motors(1, 0) and ap.view().rotors == 4
+    hb = gcs.last("HEARTBEAT")
+    assert hb.type == mavlink.MAV_TYPE_QUADROTOR
+    assert gcs.last("SERVO_OUTPUT_RAW").servo5_raw == 0  # four rotors, four channels
+
+
+def test_an_unsupported_frame_is_refused_naming_the_supported_ones(gcs):
+    r = param_set(gcs, "FRAME_CLASS", 5, mavlink.MAV_PARAM_TYPE_INT32)  # Y6: not in the table
+    assert [m.param_value for m in r if m.get_type() == "PARAM_VALUE"] == [2.0]
+    text = " ".join(gcs.texts(r))
+    assert "FRAME_CLASS" in text and "frame_class" in text and "frame_type" in text
+    assert all(f.name in text for f in FRAMES.values())
+    assert gcs.ap.stored_tree.config.airframe.frame_class == 2
+    with pytest.raises(ParamError, match="2/1 HEXA/X"):
+        ParamRegistry().set(Tree(), "FRAME_TYPE", 3)  # H
+
+
+def test_a_frame_set_from_the_dashboard_path_is_stored_too(gcs):
+    ap, heard = gcs.ap, []
+    ap.param_listeners.append(lambda name, value: heard.append((name, value)))
+    gcs.set_params(FRAME_CLASS=3)
+    assert ap.tree.config.airframe.frame_class == 2 and ap.stored_tree.config.airframe.frame_class == 3
+    assert heard == [("FRAME_CLASS", 3.0)] and ap.params.value("FRAME_CLASS") == 3.0
+    reboot(gcs)
+    assert "Frame: OCTA/PLUS" in gcs.texts() and len(ap.tree.config.airframe.motors) == 8
 
 
 def test_persistence_atomic_and_reloaded(tmp_path, ap):
@@ -174,10 +242,15 @@ def test_toml_autopilot_table(tmp_path):
 # --------------------------------------------------------------------------- limits, exactly
 
 # Limits the tree refuses for a parameter set alone (a constraint between fields, checked by
-# the dataclasses' validation), as {(name, "lo" | "hi"): why}; these are skipped. None today:
-# every field is validated against its own range only (SIM_MOT_WMIN >= SIM_MOT_WMAX is a
-# pre-arm failure, not a refusal). One that appears fails the tests until it is listed here.
-CROSS_FIELD_CONFLICTS: dict[tuple[str, str], str] = {}
+# the dataclasses' validation), as {(name, "lo" | "hi"): why}; these are skipped. Only the
+# frame today: FRAME_CLASS and FRAME_TYPE span ArduPilot's numbers, and the pair must be in
+# the frame table (SIM_MOT_WMIN >= SIM_MOT_WMAX is a pre-arm failure, not a refusal). One that
+# appears fails the tests until it is listed here.
+CROSS_FIELD_CONFLICTS: dict[tuple[str, str], str] = {
+    ("FRAME_CLASS", "lo"): "0 (undefined) is not in the frame table",
+    ("FRAME_CLASS", "hi"): "17 (dynamic scripting matrix) is not in the frame table",
+    ("FRAME_TYPE", "hi"): "19 (Y4) is not in the frame table",
+}
 SIDES = ("lo", "hi")
 
 
@@ -282,6 +355,8 @@ def test_any_value_saves_and_loads_bit_for_bit(tmp_path_factory, p, fraction):
     value = p.lo + fraction * (p.hi - p.lo)
     if p.integer:
         value = round(value)
+    if p.name in ("FRAME_CLASS", "FRAME_TYPE"):  # the pair must be in the frame table
+        assume((value, 0) in FRAMES if p.name == "FRAME_CLASS" else (2, value) in FRAMES)
     tree = reg.set(Tree(), p.name, value)
     path = tmp_path_factory.mktemp("any") / "p.parm"
     save_file(path, reg.values(tree))

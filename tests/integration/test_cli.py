@@ -6,7 +6,7 @@ import socket
 import pytest
 from pymavlink import mavutil
 
-from tests.integration.conftest import SPEEDUP, VehicleProcess, timeout
+from tests.integration.conftest import SPEEDUP, VehicleProcess
 
 
 @pytest.mark.parametrize("args,words", [

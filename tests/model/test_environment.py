@@ -1,17 +1,27 @@
-"""Tests of mavhexa.model.environment: conventions, disturbances, profile and Dryden turbulence."""
+"""Tests of the environment (mavhexa.model.environment and its kernels in mavhexa.core.environment):
+conventions, disturbances, profile, Dryden turbulence, buffers, compiled = plain-Python bits."""
 
 from __future__ import annotations
 
 import ast
 import inspect
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mavhexa.core import environment as core
+from mavhexa.core import jit
+from mavhexa.core.environment import (ES_CURSOR, ES_LAST, ES_NOISE, ES_SIZE, NOISE_BLOCK,
+                                      SAMPLE_SIZE, disturbance_shape, dryden_scales, dryden_step,
+                                      env_sample, exp_moment, first_order_coeffs,
+                                      pack_constants, pack_disturbance, second_order_coeffs)
 from mavhexa.model import environment as envmod
-from mavhexa.model.environment import (Dryden, Environment, disturbance_shape, dryden_scales,
-                                       exp_moment, first_order_coeffs, second_order_coeffs)
+from mavhexa.model.environment import Environment
 from mavhexa.params import Disturbance, EnvironmentParams, ProfilePoint
 
 SEED = 20240611
@@ -80,7 +90,7 @@ def test_discrete_filter_has_continuous_autocorrelation(x: float) -> None:
     phi = np.array([[a, 0.0], [ax, a]])
     chol = np.array([[l11, 0.0], [l21, l22]])
     p = np.array([[0.5, 0.25], [0.25, 0.25]])     # stationary covariance of (z1, z2)
-    c = np.array([envmod._C1, envmod._C2])
+    c = np.array([core.C1, core.C2])
     assert c @ p @ c == pytest.approx(1.0, abs=1e-15)
     np.testing.assert_allclose(phi @ p @ phi.T + chol @ chol.T, p, atol=1e-15)
     phik = np.eye(2)
@@ -104,9 +114,25 @@ T_CORR_S = 0.05
 W20 = 10.0
 
 
+class Twin:
+    """The turbulence filters of an environment stepped on their own (dryden_step), same seed."""
+
+    def __init__(self, seed: int = SEED) -> None:
+        self.env = make_env(seed)
+        self.out = jit.floats([0.0] * 3)
+
+    def step(self, dt_s: float, airspeed_m_s: float, alt_m: float,
+             w20_m_s: float) -> tuple[float, float, float]:
+        """Wind-axis turbulence (u, v, w), m/s, after advancing by dt_s."""
+        out = self.out
+        if dryden_step(self.env.es, dt_s, airspeed_m_s, alt_m, w20_m_s, out, 0):
+            self.env.refill()
+        return (float(out[0]), float(out[1]), float(out[2]))
+
+
 def dryden_run(dt_s: float, n: int, seed: int = SEED, alt_m: float = ALT_1000FT_M,
                v_m_s: float = ALT_1000FT_M / T_CORR_S) -> np.ndarray:
-    d = Dryden(np.random.default_rng(seed))
+    d = Twin(seed)
     return np.array([d.step(dt_s, v_m_s, alt_m, W20) for _ in range(n)])
 
 
@@ -136,12 +162,16 @@ def test_dryden_axis_sigmas_at_100ft() -> None:
     np.testing.assert_allclose(out.var(axis=0), [s_u ** 2, s_v ** 2, s_w ** 2], rtol=0.03)
 
 
-def test_dryden_rejects_bad_arguments() -> None:
-    d = Dryden(np.random.default_rng(SEED))
+def test_rejects_bad_arguments() -> None:
+    for w20 in (0.0, W20):
+        with pytest.raises(ValueError):
+            make_env(turbulence_w20_m_s=w20).sample(1.0, -0.01, POS, STILL)
     with pytest.raises(ValueError):
-        d.step(-0.01, 5.0, 10.0, W20)
+        Twin().step(-0.01, 5.0, 10.0, W20)
+    with pytest.raises(ValueError):
+        Twin().step(0.01, 0.0, 10.0, W20)        # airspeed must be > 0
     with pytest.raises(TypeError):
-        Dryden(np.random)  # type: ignore[arg-type]
+        Environment(EnvironmentParams(), np.random)  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------- determinism
@@ -212,8 +242,9 @@ def test_disturbance_shapes(kind: str, extra: dict, times_shapes: list) -> None:
     for target in ("force", "moment"):
         d = Disturbance(kind=kind, target=target, vector_ned=VEC, **extra)
         env = make_env(disturbances=(d,))
+        row = jit.floats(pack_disturbance(d))
         for t, shape in times_shapes:
-            assert disturbance_shape(d, t) == pytest.approx(shape, abs=1e-12)
+            assert disturbance_shape(row, 0, t) == pytest.approx(shape, abs=1e-12)
             s = env.sample(t, 0.0025, POS, STILL)
             hit, other = (s.force_ned_n, s.moment_ned_nm) if target == "force" else \
                 (s.moment_ned_nm, s.force_ned_n)
@@ -283,7 +314,7 @@ def test_profile_repeated_knot_is_a_step_and_no_profile_is_zero() -> None:
 ])
 def test_turbulence_axes_and_airspeed(kw: dict, vel: tuple, airspeed: float, rotate) -> None:
     env = make_env(turbulence_w20_m_s=W20, **kw)
-    twin = Dryden(np.random.default_rng(SEED))     # the environment's filters draw the same numbers
+    twin = Twin(SEED)     # the environment's filters draw the same numbers
     for k in range(50):
         s = env.sample(0.0025 * k, 0.0025, POS, vel)
         mean = env.mean_wind_ned_m_s(0.0025 * k)
@@ -322,8 +353,9 @@ def test_set_params_keeps_turbulence_state() -> None:
 # --------------------------------------------------------------------------- purity
 
 
-def test_module_is_pure() -> None:
-    tree = ast.parse(inspect.getsource(envmod))
+@pytest.mark.parametrize("module", [envmod, core])
+def test_module_is_pure(module) -> None:
+    tree = ast.parse(inspect.getsource(module))
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -336,3 +368,132 @@ def test_module_is_pure() -> None:
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute)
             and node.value.attr == "random"}
     assert uses <= {"Generator"}
+    if module is core:
+        assert "numpy" not in imported     # the kernels get their noise from the caller
+
+
+# --------------------------------------------------------------------------- buffers and noise
+
+
+def test_noise_drawn_in_blocks_five_per_step() -> None:
+    """A block of NOISE_BLOCK from the generator at the start (five used for the stationary
+    state), five more per advancing step, the next block when fewer than five are left."""
+    env = make_env(turbulence_w20_m_s=W20)
+    ref = np.random.default_rng(SEED)
+    block = slice(ES_NOISE, ES_NOISE + NOISE_BLOCK)
+    assert list(env.es[block]) == ref.standard_normal(NOISE_BLOCK).tolist()
+    assert env.es[ES_CURSOR] == 5.0
+    steps = NOISE_BLOCK // 5 - 1                       # the steps that use up the first block
+    for k in range(steps):
+        env.sample(0.0025 * k, 0.0025, POS, STILL)
+        env.sample(0.0025 * k, 0.0, POS, STILL)       # no advance, no numbers
+    assert env.es[ES_CURSOR] == 0.0
+    assert list(env.es[block]) == ref.standard_normal(NOISE_BLOCK).tolist()
+    calm = make_env()                                  # turbulence off: no numbers after the start
+    for k in range(steps + 10):
+        calm.sample(0.0025 * k, 0.0025, POS, STILL)
+    assert calm.es[ES_CURSOR] == 5.0
+
+
+def test_last_sample_kept_in_state() -> None:
+    env = make_env(wind_speed_m_s=3.0, turbulence_w20_m_s=W20, force_ned_n=(1.0, 2.0, 3.0),
+                   disturbances=(Disturbance(kind="sine", target="moment", vector_ned=VEC),))
+    assert len(env.es) == ES_SIZE
+    for k in range(10):
+        s = env.sample(0.1 * k, 0.01, POS, (1.0, 0.0, 0.0))
+        assert tuple(env.es[ES_LAST:ES_LAST + SAMPLE_SIZE]) == (
+            *s.wind_ned_m_s, *s.force_ned_n, *s.moment_ned_nm)
+
+
+KITCHEN_SINK = EnvironmentParams(
+    wind_speed_m_s=5.0, wind_from_rad=0.7, wind_up_m_s=0.4, turbulence_w20_m_s=8.0,
+    force_ned_n=(0.5, 0.0, -1.0), moment_ned_nm=(0.0, 0.1, 0.0),
+    disturbances=(Disturbance(kind="step", vector_ned=(1.0, 1.0, 0.0), t0_s=1.0),
+                  Disturbance(kind="constant", vector_ned=(0.0, 2.0, 0.0)),
+                  Disturbance(kind="pulse", target="moment", vector_ned=(0.0, 0.0, 0.2),
+                              t0_s=0.5, duration_s=2.0),
+                  Disturbance(kind="gust", vector_ned=(3.0, 0.0, 1.0), t0_s=2.0, duration_s=1.5),
+                  Disturbance(kind="sine", target="moment", vector_ned=(0.05, 0.0, 0.01),
+                              t0_s=0.3, freq_hz=0.7, phase_rad=0.4)),
+    profile=(ProfilePoint(t_s=1.0, wind_ned_m_s=(1.0, 0.0, 0.0), force_ned_n=(0.0, 1.0, 0.0)),
+             ProfilePoint(t_s=3.0, wind_ned_m_s=(-6.0, 2.0, -1.0), moment_ned_nm=(0.0, 0.0, 0.3)),
+             ProfilePoint(t_s=3.0, wind_ned_m_s=(0.0, 0.0, 0.0)),
+             ProfilePoint(t_s=4.5, wind_ned_m_s=(0.0, 3.0, 0.0))))
+
+
+def test_zero_padded_constants_give_the_same_samples() -> None:
+    """Constants rows of different lengths stacked and padded with zeros, as a batch holds them."""
+    all_params = (KITCHEN_SINK, EnvironmentParams(wind_speed_m_s=2.0, turbulence_w20_m_s=3.0))
+    packed = [pack_constants(p) for p in all_params]
+    width = max(len(p) for p in packed) + 7
+    padded = [p + [0.0] * (width - len(p)) for p in packed]
+    batch = np.array(padded) if jit.HAVE_NUMBA else padded
+    for row, params in enumerate(all_params):
+        ref = Environment(params, np.random.default_rng(SEED))
+        env = Environment(params, np.random.default_rng(SEED))
+        env.ec = batch[row]
+        for k in range(1000):
+            t_s, pos, vel = 0.005 * k, (0.0, 1.0, -2.0 - 0.1 * k), (2.0, -1.0, 0.0)
+            s = ref.sample(t_s, 0.005, pos, vel)
+            assert env.sample(t_s, 0.005, pos, vel) == s
+            assert env.mean_wind_ned_m_s(t_s) == ref.mean_wind_ned_m_s(t_s)
+        # straight into an offset of a longer buffer, without advancing
+        out = jit.floats([0.0] * (SAMPLE_SIZE + 4))
+        assert env_sample(env.es, env.ec, 5.0, 0.0, 0.0, 1.0, -20.0, 2.0, -1.0, 0.0, out, 4) == 0
+        s = ref.sample(5.0, 0.0, (0.0, 1.0, -20.0), (2.0, -1.0, 0.0))
+        assert tuple(out[4:]) == (*s.wind_ned_m_s, *s.force_ned_n, *s.moment_ned_nm)
+
+
+# The same run, in the compiled and in the plain-Python mode: every value as float.hex.
+BITS_SCRIPT = """
+import math
+import numpy as np
+from mavhexa.core import environment as core
+from mavhexa.model.environment import Environment
+
+def run(params):
+    env = Environment(params, np.random.default_rng(5))
+    vals = []
+    for k in range(2000):
+        t_s = 0.0025 * k
+        dt_s = 0.0 if k % 9 == 0 else 0.2 if 1000 <= k < 1100 else 0.0025   # 0.2: x > 1 too
+        pos = (3.0 * math.sin(0.01 * k), 1.0, -0.5 - 0.2 * k)   # through both altitude clamps
+        vel = (4.0 * math.cos(0.01 * k), 1.0, -0.5)
+        s = env.sample(t_s, dt_s, pos, vel)
+        vals += [*s.wind_ned_m_s, *s.force_ned_n, *s.moment_ned_nm, *env.mean_wind_ned_m_s(t_s)]
+        vals += list(env.es[:core.ES_NOISE])
+    for x in (1e-9, 1e-6, 0.01, 0.5, 0.999, 1.0, 1.001, 2.5, 30.0):
+        vals += [*core.second_order_coeffs(x), *core.first_order_coeffs(x)]
+        vals += [core.exp_moment(m, x) for m in range(4)]
+    for alt_m in (-3.0, 0.0, 3.0, 10.0, 33.3, 100.0, 250.0, 304.8, 500.0):
+        vals += core.dryden_scales(alt_m, 9.0)
+    return [float(v).hex() for v in vals]
+"""
+
+
+def bits_in_subprocess(jit_on: bool) -> list[str]:
+    """BITS_SCRIPT's run(KITCHEN_SINK) in a fresh interpreter, compiled or plain Python."""
+    root = Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in os.environ.items() if k not in ("MAVHEXA_JIT", "NUMBA_DISABLE_JIT")}
+    env["MAVHEXA_JIT"] = "1" if jit_on else "0"
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, (str(root), env.get("PYTHONPATH"))))
+    code = "\n".join((BITS_SCRIPT, "from mavhexa.core import jit",
+                      f"assert jit.HAVE_NUMBA is {jit_on}",
+                      "from tests.model.test_environment import KITCHEN_SINK",
+                      "print('\\n'.join(run(KITCHEN_SINK)))"))
+    done = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True,
+                          text=True, timeout=600, check=True)
+    return done.stdout.split()
+
+
+def test_compiled_and_plain_python_give_the_same_bits() -> None:
+    pytest.importorskip("numba")
+    if jit.HAVE_NUMBA:
+        space: dict = {}
+        exec(BITS_SCRIPT, space)
+        compiled = space["run"](KITCHEN_SINK)
+    else:
+        compiled = bits_in_subprocess(jit_on=True)
+    plain = bits_in_subprocess(jit_on=False)
+    assert len(compiled) == len(plain) > 2000 * 9
+    assert compiled == plain

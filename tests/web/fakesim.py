@@ -128,6 +128,9 @@ class FakeSim:
             return f"unknown action {action}"
         return None
 
+    def rotor_count(self) -> int:
+        return len(self.config.airframe.motors)
+
     def add_param_listener(self, callback: Callable[[str, float], None]) -> None:
         self._listeners.append(callback)
 

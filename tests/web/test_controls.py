@@ -7,6 +7,7 @@ import pytest
 from mavhexa.web import controls
 from mavhexa.web.controls import (Command, ControlError, GetParams, SetParam, SetRate,
                                   apply_control, handle_text, parse_control)
+from mavhexa.params import Airframe
 from tests.web.fakesim import PARAMS, FakeSim
 
 
@@ -61,7 +62,7 @@ def test_valid_messages_parse_to_typed_requests(text, request_):
     (msg(type="command", action="gust", vector_ned_n=[0, 1e4, 0], duration_s=1),
      "vector_ned_n[1] = 10000.0 is out of range"),
     (msg(type="command", action="gust", vector_ned_n=[0, 1, 0], duration_s=0), "out of range"),
-    (msg(type="command", action="fail_rotor", index=6), "index must be an integer in [-1, 5]"),
+    (msg(type="command", action="fail_rotor", index=8), "index must be an integer in [-1, 7]"),
     (msg(type="command", action="fail_rotor", index=1.0), "index must be an integer"),
     (msg(type="command", action="pause", id=[1]), "id must be"),
     (msg(type="command", action="pause", id="x" * 65), "id must be"),
@@ -165,6 +166,28 @@ def test_a_refused_command_becomes_an_error_frame():
     assert reply == {"type": "error", "id": 2, "request": "command", "error": "reset: not while landed"}
 
 
+def test_fail_rotor_is_bounded_by_the_simulators_frame():
+    sim = FakeSim()  # the default frame: six rotors
+    assert sim.rotor_count() == 6
+    reply = handle_text(msg(type="command", action="fail_rotor", index=6, id=4), sim, lambda r: None)
+    assert reply == {"type": "error", "id": 4, "request": "command",
+                     "error": "fail_rotor: index must be an integer in [-1, 5]"}
+    reply = handle_text(msg(type="command", action="fail_rotor", index=5), sim, lambda r: None)
+    assert reply["type"] == "ack"
+
+    class Octa(FakeSim):  # an eight-rotor frame: index 7 reaches the simulator
+        def rotor_count(self):
+            return len(Airframe(frame_class=3, frame_type=1).motors)
+
+        def command(self, action, **kwargs):
+            self.commands.append((action, kwargs))
+
+    octa = Octa()
+    reply = handle_text(msg(type="command", action="fail_rotor", index=7), octa, lambda r: None)
+    assert reply["type"] == "ack"
+    assert octa.commands == [("fail_rotor", {"index": 7})]
+
+
 def test_limits_are_the_documented_ones():
-    assert controls.MAX_MESSAGE_BYTES == 2048 and controls.ROTOR_COUNT == 6
+    assert controls.MAX_MESSAGE_BYTES == 2048 and controls.ROTOR_INDEX_MAX == 7
     assert (controls.RATE_MIN_HZ, controls.RATE_MAX_HZ) == (1.0, 200.0)

@@ -34,7 +34,7 @@ const DEG = 180 / Math.PI;
 const C = {
   n: "#ff6b6b", e: "#51cf66", d: "#4dabf7", meas: "#ffd43b", sp: "#ced4da", ref: "#868e96",
   u: "#da77f2", axis: "#aeb4bb", grid: "#2b3037",
-  rotors: ["#ff6b6b", "#ffa94d", "#ffd43b", "#51cf66", "#4dabf7", "#cc5de8"],
+  rotors: ["#ff6b6b", "#ffa94d", "#ffd43b", "#51cf66", "#4dabf7", "#cc5de8", "#f783ac", "#20c997"],
 };
 const NED = [["N", C.n], ["E", C.e], ["D", C.d]];
 
@@ -45,6 +45,13 @@ const num = (key, scale = 1) => (f) => (f[key] == null ? null : f[key] * scale);
 
 const line = (label, get, stroke, extra = {}) => ({label, get, stroke, width: 1.6, ...extra});
 const dashed = {dash: [6, 4], width: 1.4};
+
+/** The rotor speeds of a frame of ``count`` rotors (the hello message says how many). */
+function rotorChart(count) {
+  return {title: "Rotor speeds (rad/s)", y: "rad/s", span: 20, digits: 1, rotors: count, series:
+    Array.from({length: count}, (_, i) =>
+      line(`ω${i + 1}`, vec("omega_rad_s", i), C.rotors[i % C.rotors.length], {width: 1.3}))};
+}
 
 /** Truth (solid) and estimate (dashed) per NED axis. */
 function truthVsEstimate(truthKey, estKey) {
@@ -72,8 +79,7 @@ const CHARTS = [
     line("N", vec("pos_ned_m", 0), C.n), line("E", vec("pos_ned_m", 1), C.e),
     line("N set point", vec("pos_sp_ned_m", 0), C.n, dashed),
     line("E set point", vec("pos_sp_ned_m", 1), C.e, dashed)]},
-  {title: "Rotor speeds (rad/s)", y: "rad/s", span: 20, digits: 1, series:
-    C.rotors.map((c, i) => line(`ω${i + 1}`, vec("omega_rad_s", i), c, {width: 1.3}))},
+  rotorChart(C.rotors.length),
   attitude("Roll", 0, "U_p"),
   attitude("Pitch", 1, "U_q"),
   attitude("Yaw", 2, "U_r"),
@@ -260,10 +266,10 @@ function axis(label, extra = {}) {
           labelSize: 18, size: 52, ...extra};
 }
 
-function makeChart(def, parent) {
+function makeChart(def, parent, before = null) {
   const cell = document.createElement("div");
   cell.className = "chart";
-  parent.appendChild(cell);
+  parent.insertBefore(cell, before);
   const scales = {x: {time: false, range: (u, min, max) => [max - state.windowS, max]},
                   y: {range: rangeWithSpan(def.span, def.y2 ? "top" : "all")}};
   const axes = [axis("simulation time (s)", {size: 36}), axis(def.y, def.y2 ? {filter: ticksIn("y", true), space: 14} : {})];
@@ -283,8 +289,9 @@ function makeChart(def, parent) {
     cursor: {drag: {x: false, y: false}},
   };
   const u = new uPlot(opts, [[], ...def.series.map(() => [])], cell);
-  new ResizeObserver(() => u.setSize({width: cell.clientWidth, height: PLOT_HEIGHT_PX})).observe(cell);
-  return {def, u, cell};
+  const observer = new ResizeObserver(() => u.setSize({width: cell.clientWidth, height: PLOT_HEIGHT_PX}));
+  observer.observe(cell);
+  return {def, u, cell, observer};
 }
 
 function redraw() {
@@ -393,11 +400,20 @@ function bindControls() {
   $("csv").addEventListener("click", () => downloadCsv(Number($("csv-seconds").value)));
 }
 
-/** The fail-rotor choices: none, rotor 1..count (1-based on the page, index 0.. on the wire). */
+/** The frame's rotor count: the fail-rotor choices (none, rotor 1..count: 1-based on the
+ *  page, index 0.. on the wire) and the rotor speed chart's series. */
 function setRotorCount(count) {
   const sel = $("fail-rotor");
   while (sel.options.length > 1) sel.remove(1);
   for (let i = 0; i < count; i++) sel.add(new Option(`rotor ${i + 1}`, String(i)));
+  const i = (state.charts || []).findIndex((c) => c.def.rotors !== undefined);
+  if (i < 0 || state.charts[i].def.rotors === count) return;
+  const old = state.charts[i];
+  state.charts[i] = makeChart(rotorChart(count), old.cell.parentNode, old.cell);
+  old.observer.disconnect();
+  old.u.destroy();
+  old.cell.remove();
+  state.dirty = true;
 }
 
 function log(text, cls) {

@@ -1,11 +1,9 @@
 """The sliding-mode laws: the reaching condition, disturbance rejection, the corrected sign."""
 
-import math
-
 import numpy as np
 import pytest
 
-from mavhexa.control import smc
+from mavhexa.core.layout import C_GAINS, GAIN_STRIDE
 from mavhexa.model.environment import Environment
 from mavhexa.params import Config
 from mavhexa.vehicle import Setpoint, Vehicle
@@ -27,7 +25,7 @@ def kicked_flight(model: str, seconds: float = 6.0, feedforward: str = "oracle")
     rates = 9 if model == "paper" else 10
     v.x[3:6] = [2.5, -2.0, 1.5]
     v.x[rates:rates + 3] = [3.0, -3.0, 1.5]
-    v.kin = v.plant.kinematics(v.x)
+    v.update_kinematics()
     t0 = v.time_s
     sig = fly(v, env, seconds, sp, every=1)
     t = np.array([s.time_s for s in sig]) - t0
@@ -69,16 +67,25 @@ def test_every_surface_is_reached_and_kept(model):
         assert np.all(np.abs(surfaces[t > 2.0, axis]) <= gains.phi), AXES[axis]
 
 
-def test_the_papers_printed_sign_diverges(monkeypatch):
-    """With -k sign(S) as printed (correction 8 in docs/model.md), S grows: S dS/dt > 0."""
-    monkeypatch.setattr(smc, "switching", lambda s, gains, mode: -math.copysign(1.0, s) if s else 0.0)
-    cfg = Config.from_dict({"sim": {"model": "paper"}, "smc": {"feedforward": "oracle"}})
+def test_the_papers_printed_sign_diverges():
+    """With -k sign(S) as printed (correction 8 in docs/model.md), S grows: S dS/dt > 0.
+
+    The printed law is the core's sign() law with the z gain negated in the constants buffer.
+    """
+    cfg = Config.from_dict({"sim": {"model": "paper"},
+                            "smc": {"switching": "sign", "feedforward": "oracle"}})
     v = Vehicle(cfg, (0.0, 0.0, -10.0), 0.0, hovering=True)
+    k_z = C_GAINS + GAIN_STRIDE * 2 + 1
+    v.c[k_z] = -v.c[k_z]
     env = Environment(cfg.environment, np.random.default_rng(0))
     v.x[5] = 0.5  # a small push down
+    v.update_kinematics()
     sig = fly(v, env, 1.0, Setpoint((0.0, 0.0, -10.0), 0.0), every=40)
     s_z = [abs(s.control.surfaces[2]) for s in sig]
-    assert s_z[-1] > 5 * s_z[1]
+    assert all(b > a for a, b in zip(s_z, s_z[1:]))  # S dS/dt > 0 throughout
+    # dS/dt = +k sign(S): |S| grows at the reaching rate instead of shrinking at it
+    grow = (s_z[-1] - s_z[1]) / (sig[-1].time_s - sig[1].time_s)
+    assert grow == pytest.approx(cfg.smc.z.k, rel=0.1)
 
 
 @pytest.mark.parametrize("model", ["full", "paper"])

@@ -1,0 +1,91 @@
+"""The compile switch: :func:`kernel` compiles a core function with numba, or leaves it as it is.
+
+numba is used unless it is missing, ``MAVHEXA_JIT=0`` is set, or ``NUMBA_DISABLE_JIT=1``
+(:data:`HAVE_NUMBA` tells which). Compiled functions are cached on disk (numba's cache:
+``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``). Without numba the same functions
+run as plain Python on lists of floats, with the same arithmetic and so the same bits: the core
+avoids what the two disagree on (``sum``, ``math.hypot``, ``**``, ``min``/``max`` with NaN).
+
+numba keeps Python's error model here: a float division by zero raises ZeroDivisionError in
+both modes.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+try:
+    if os.environ.get("MAVHEXA_JIT", "1") == "0":
+        raise ImportError("MAVHEXA_JIT=0")
+    import numba
+    from numba.core import caching
+    HAVE_NUMBA = not numba.config.DISABLE_JIT
+except ImportError:
+    numba = None
+    HAVE_NUMBA = False
+
+CORE_DIR = Path(__file__).resolve().parent
+
+
+def core_stamp() -> tuple:
+    """(name, mtime, size) of every core source: what a cached kernel was compiled from."""
+    return tuple((p.name, p.stat().st_mtime_ns, p.stat().st_size)
+                 for p in sorted(CORE_DIR.glob("*.py")))
+
+
+def _install_core_locators() -> None:
+    """numba keys a cached function on its own file alone, but a kernel inlines the core
+    functions it calls from other files: after an edit there (or an upgrade that touches only
+    one file) the stale machine code would load. The core's functions are cached under a stamp
+    of every core source instead (numba's three file-backed cache places, in its order)."""
+    stamp = core_stamp()
+
+    def locator(base):
+        class CoreLocator(base):
+            def get_source_stamp(self):
+                return stamp
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if Path(py_file).resolve().parent != CORE_DIR:
+                    return None
+                return super().from_function(py_func, py_file)
+        return CoreLocator
+
+    ours = [locator(base) for base in (caching.UserProvidedCacheLocator,
+                                       caching.InTreeCacheLocator, caching.UserWideCacheLocator)]
+    caching.CacheImpl._locator_classes[:0] = ours
+
+
+if HAVE_NUMBA:
+    _install_core_locators()
+
+
+def kernel(fn):
+    """``fn`` compiled (nopython, cached) when numba is on, else ``fn`` itself."""
+    if not HAVE_NUMBA:
+        return fn
+    return numba.njit(cache=True)(fn)
+
+
+def parallel_kernel(fn):
+    """As :func:`kernel`, with ``prange`` loops run across the cores."""
+    if not HAVE_NUMBA:
+        return fn
+    return numba.njit(cache=True, parallel=True)(fn)
+
+
+if HAVE_NUMBA:
+    prange = numba.prange
+else:
+    prange = range
+
+
+def floats(values):
+    """A flat float buffer for the core: a float64 array when compiled, a list of floats when not
+    (plain Python is several times faster on lists than on numpy scalars)."""
+    if HAVE_NUMBA:
+        import numpy as np
+        return np.array(values, dtype=np.float64)
+    return [float(v) for v in values]
