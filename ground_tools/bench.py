@@ -18,10 +18,10 @@ tick's arguments: four float64 buffers, a float and a bool) and ``signals_us``
 (``Vehicle.signals()``, the records telemetry reads).
 
 ``batch_vehicle_steps_per_s`` maps N to vehicle-steps per second of ``Batch.step`` for N
-vehicles (set point 2 m away), in parallel over ``cores``; each figure is one run of enough
-ticks to last about a second, after a warm-up. ``tick_us_plain`` and
-``batch_vehicle_steps_per_s_plain`` (N = 1, 10, 100) are the same without numba, from a child
-process with ``MAVHEXA_JIT=0``.
+vehicles (set point 2 m away), in parallel over ``cores``; each figure is the median of three
+runs of enough ticks to last a second or more (one of 0.2 s with ``--quick``), after a warm-up.
+``tick_us_plain`` and ``batch_vehicle_steps_per_s_plain`` (N = 1, 10, 100, one run each) are
+the same without numba, from a child process with ``MAVHEXA_JIT=0``.
 
 Start-up figures come from fresh Python processes (medians): ``numba_import_s`` (``import
 numba``) and ``first_tick_s`` (from the first mavhexa import to the end of the first tick,
@@ -56,10 +56,11 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.core import jit, layout as L, plant
+from mavhexa.batch import Batch
+from mavhexa.core import jit, plant
+from mavhexa.core import layout as L
 from mavhexa.core.environment import ES_CURSOR, env_sample
 from mavhexa.core.tick import tick
-from mavhexa.batch import Batch
 from mavhexa.model.environment import Environment
 from mavhexa.model.rotors import hover_speed_rad_s
 from mavhexa.params import Config, EnvironmentParams
@@ -86,7 +87,8 @@ FIRST_TICK = """if True:
     print(time.perf_counter() - t0)
 """
 NUMBA_IMPORT = "import time; t0 = time.perf_counter(); import numba; print(time.perf_counter() - t0)"
-PLAIN = "import json, sys; from ground_tools.bench import plain_figures; print(json.dumps(plain_figures({quick})))"
+PLAIN = ("import json; from ground_tools.bench import plain_figures; "
+         "print(json.dumps(plain_figures({quick})))")
 
 
 def per_call_us(fn: Callable, args: tuple, calls: int, rounds: int, warmup: int) -> float:
@@ -355,7 +357,7 @@ def process_figures(quick: bool) -> dict:
     probe = Probe("1")
     probe.recv({mavlink.MAVLINK_MSG_ID_HEARTBEAT}, 30.0)
     probe.take_off()
-    time.sleep(3.0 if quick else wall)  # flying: so many ticks that the first (slow) ones are not p99
+    time.sleep(3.0 if quick else wall)  # flying; enough ticks that the first (slow) few are not p99
     probe.recv(set(), 0.3)  # read the telemetry backlog, so the first ACK does not wait behind it
     rtts = [probe.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
             for _ in range(50 if quick else 400)]
@@ -415,8 +417,8 @@ def table(r: dict) -> str:
              f"{'400 Hz hover tick, us':34}{mode:>10}{'plain':>10}",
              f"{'  Vehicle.step, SMC':34}{r['tick_us']:10.2f}{r['tick_us_plain']:10.1f}",
              f"{'  Vehicle.step, PID':34}{r['tick_us_pid']:10.2f}",
-             f"{'  Vehicle.step, SMC, rotor 2 failed':34}{r['tick_us_rotor_failed']:10.2f}"
-             f"   (mixer saturated on {100 * r['rotor_failed_saturated_fraction']:.0f}% of ticks)",
+             (f"{'  Vehicle.step, SMC, rotor 2 failed':34}{r['tick_us_rotor_failed']:10.2f}"
+              f"   (mixer saturated on {100 * r['rotor_failed_saturated_fraction']:.0f}% of ticks)"),
              f"{'  plant step alone':34}{r['plant_step_us']:10.2f}",
              f"{'  kernel tick, no call':34}{r['kernel_tick_us']:10.2f}",
              f"{'  environment sample in it':34}{r['env_sample_us']:10.2f}"]
@@ -424,10 +426,10 @@ def table(r: dict) -> str:
         lines.append(f"{'  call with 4 buffers, empty body':34}{r['call_overhead_us']:10.2f}")
     lines.append(f"{'  signals()':34}{r['signals_us']:10.2f}")
     lines.append(f"real-time factor at 400 Hz: {r['realtime_factor']:.0f}x")
-    batch = r["batch_vehicle_steps_per_s"]
-    lines.append("Batch vehicle-steps/s: " + ", ".join(f"N={n} {_rate(v)}" for n, v in batch.items()))
-    plain = r["batch_vehicle_steps_per_s_plain"]
-    lines.append("  plain Python:         " + ", ".join(f"N={n} {_rate(v)}" for n, v in plain.items()))
+    batch = {n: _rate(v) for n, v in r["batch_vehicle_steps_per_s"].items()}
+    plain = {n: _rate(v) for n, v in r["batch_vehicle_steps_per_s_plain"].items()}
+    lines.append("Batch vehicle-steps/s: " + ", ".join(f"N={n} {v}" for n, v in batch.items()))
+    lines.append("  plain Python:         " + ", ".join(f"N={n} {v}" for n, v in plain.items()))
     start = [f"first tick {r['first_tick_s']:.3f} s" + (" (warm cache)" if r["jit"] else "")]
     if r["numba_import_s"] is not None:
         start.insert(0, f"numba import {r['numba_import_s']:.3f} s")

@@ -103,14 +103,15 @@ class Batch:
         """Set points for every vehicle (arrays with one row each; NED m, rad, m/s, rad/s);
         ``armed`` (default all) says which fly, the others stop their motors."""
         n = len(self)
-        sp = np.zeros((n, 8))
-        sp[:, 0:3] = pos_ned_m
-        sp[:, 3] = 0.0 if yaw_rad is None else yaw_rad
-        sp[:, 4:7] = 0.0 if vel_ff_ned_m_s is None else vel_ff_ned_m_s
-        sp[:, 7] = 0.0 if yaw_rate_ff_rad_s is None else yaw_rate_ff_rad_s
+        sp = np.zeros((n, L.SP_SIZE))
+        sp[:, L.SP_POS:L.SP_POS + 3] = pos_ned_m
+        sp[:, L.SP_YAW] = 0.0 if yaw_rad is None else yaw_rad
+        sp[:, L.SP_VEL_FF:L.SP_VEL_FF + 3] = 0.0 if vel_ff_ned_m_s is None else vel_ff_ned_m_s
+        sp[:, L.SP_YAW_RATE_FF] = 0.0 if yaw_rate_ff_rad_s is None else yaw_rate_ff_rad_s
+        sp[:, L.SP_THRUST] = -1.0
         self.armed[:] = 1.0 if armed is None else np.asarray(armed, dtype=float)
         for v, row in zip(self.vehicles, sp):
-            v.st[L.S_SP:L.S_SP + 8] = row
+            v.st[L.S_SP:L.S_SP + L.SP_SIZE] = row
 
     def step(self, ticks: int = 1) -> None:
         """Advance every vehicle by ``ticks`` ticks of ``dt_s``."""

@@ -29,12 +29,26 @@ ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 @dataclass(frozen=True, slots=True)
 class Setpoint:
-    """Where to be: position (NED, m) and heading (rad), with optional rate feed-forward."""
+    """Where to be: position (NED, m) and heading (rad), with optional rate feed-forward.
+
+    With ``attitude_rad`` = (roll, pitch) the vehicle flies that attitude instead of holding the
+    horizontal position (within the tilt limit), and with ``thrust`` (0..1 of the rotors'
+    maximum, tilt-compensated) that thrust instead of holding the altitude.
+    """
 
     pos_ned_m: Vec3
     yaw_rad: float = 0.0
     vel_ff_ned_m_s: Vec3 = ZERO3
     yaw_rate_ff_rad_s: float = 0.0
+    attitude_rad: tuple[float, float] | None = None
+    thrust: float | None = None
+
+    def block(self) -> tuple[float, ...]:
+        """The core's set point block (layout SP_* in :mod:`mavhexa.core.layout`)."""
+        roll, pitch = (0.0, 0.0) if self.attitude_rad is None else self.attitude_rad
+        return (*self.pos_ned_m, self.yaw_rad, *self.vel_ff_ned_m_s, self.yaw_rate_ff_rad_s,
+                float(self.attitude_rad is not None), roll, pitch,
+                -1.0 if self.thrust is None else self.thrust)
 
 
 @dataclass(frozen=True, slots=True)
@@ -222,8 +236,7 @@ class Vehicle:
         """Advance the vehicle by ``dt_s``; ``setpoint=None`` means disarmed (motors off)."""
         st = self.st
         if setpoint is not None and setpoint is not self._sp_loaded:
-            st[L.S_SP:L.S_SP + 8] = (*setpoint.pos_ned_m, setpoint.yaw_rad,
-                                     *setpoint.vel_ff_ned_m_s, setpoint.yaw_rate_ff_rad_s)
+            st[L.S_SP:L.S_SP + L.SP_SIZE] = setpoint.block()
             self._sp_loaded = setpoint
         self.advance(dt_s, setpoint is not None, env)
         self._setpoint = setpoint

@@ -36,13 +36,14 @@ from mavhexa.autopilot import commands
 from mavhexa.autopilot.battery import Battery, shaft_power_w
 from mavhexa.autopilot.failsafe import Failsafe
 from mavhexa.autopilot.missions import Missions
-from mavhexa.autopilot.modes import GuidedRequest, Mode, ModeMachine, prearm_failures
+from mavhexa.autopilot.modes import (ATTITUDE_MODES, GuidedRequest, Mode, ModeMachine,
+                                     prearm_failures)
 from mavhexa.autopilot.params import ParamRegistry, ParamService, Tree
 from mavhexa.autopilot.ratelimit import TextLimiter, text_shape
 from mavhexa.autopilot.rc import RcInput
 from mavhexa.autopilot.rejects import RejectLog
-from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, check_distance,
-                                         global_request, local_request)
+from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, attitude_request,
+                                         check_distance, global_request, local_request)
 from mavhexa.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View, banner
 from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.link.signing import Signing, apply_setup_signing
@@ -590,6 +591,27 @@ class Autopilot:
         self.modes.guided(req)
         return []
 
+    def _on_attitude_target(self, msg: Any, peer: Any) -> list[Out]:
+        if self.modes.mode not in ATTITUDE_MODES:
+            self.counters["setpoints_ignored"] += 1
+            self.notify(mavlink.MAV_SEVERITY_WARNING,
+                        "Attitude target ignored: not in GUIDED or GUIDED_NOGPS")
+            return []
+        g, nav = self.tree.config.guidance, self.tree.settings.nav
+        try:
+            req = attitude_request(msg, g.speed_up_max_m_s, g.speed_down_max_m_s, nav.guid_options)
+        except MaskUnsupported as exc:
+            self.counters["setpoints_refused"] += 1
+            self.modes.hold_here()
+            self.notify(mavlink.MAV_SEVERITY_WARNING, f"{exc}; holding")
+            return []
+        except SetpointRefused as exc:
+            self.counters["setpoints_refused"] += 1
+            self.notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
+            return []
+        self.modes.guided_attitude(req)
+        return []
+
     def _on_param_request_list(self, msg: Any, peer: Any) -> list[Out]:
         self.params.request_list(peer)
         return []
@@ -678,8 +700,7 @@ class Autopilot:
 
 
 def _finite_setpoint(sp: Setpoint) -> bool:
-    return all(math.isfinite(v) for v in (*sp.pos_ned_m, sp.yaw_rad, *sp.vel_ff_ned_m_s,
-                                          sp.yaw_rate_ff_rad_s))
+    return all(math.isfinite(v) for v in sp.block())
 
 
 _HANDLERS: dict[str, Callable[[Autopilot, Any, Any], list[Out]]] = {
@@ -687,6 +708,7 @@ _HANDLERS: dict[str, Callable[[Autopilot, Any, Any], list[Out]]] = {
     "COMMAND_LONG": Autopilot._on_command,
     "COMMAND_INT": Autopilot._on_command,
     "SET_MODE": Autopilot._on_set_mode,
+    "SET_ATTITUDE_TARGET": Autopilot._on_attitude_target,
     "SET_POSITION_TARGET_LOCAL_NED": Autopilot._on_setpoint,
     "SET_POSITION_TARGET_GLOBAL_INT": Autopilot._on_setpoint,
     "PARAM_REQUEST_LIST": Autopilot._on_param_request_list,

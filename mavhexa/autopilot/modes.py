@@ -9,7 +9,11 @@ Every mode steers one :class:`Target` (a position and heading, with per-axis vel
 Modes (ArduCopter numbers):
 
 - GUIDED (4): position, velocity and yaw targets from SET_POSITION_TARGET_*, DO_REPOSITION,
-  CONDITION_YAW, MISSION_ITEM with ``current`` 2 or 3; NAV_TAKEOFF.
+  CONDITION_YAW, MISSION_ITEM with ``current`` 2 or 3; NAV_TAKEOFF; attitude targets from
+  SET_ATTITUDE_TARGET (:meth:`ModeMachine.guided_attitude`), as in GUIDED_NOGPS.
+- GUIDED_NOGPS (20): attitude targets only: roll, pitch, heading or yaw rate, and a climb rate
+  (or a thrust); the horizontal position is not held. Without a fresh target for 3 s it levels
+  and holds its altitude and heading, as ArduCopter's angle control does.
 - LOITER (5) and POSHOLD (16): hold position and heading; sticks move them.
 - ALT_HOLD (2): hold altitude and heading; sticks fly it, and the horizontal position is not
   held (it drifts with the wind).
@@ -55,7 +59,7 @@ YAW_LEASH_RAD = 1.0      # and a yaw-rate carrot within this of the heading
 NEAR_GROUND_M = 0.5      # a target below this altitude means "on the ground"
 CLIMB_LIFTS_M_S = 0.1    # a GUIDED climb velocity above this lifts off, as a target in the air does
 LAND_FAST_ABOVE_M = 10.0  # LAND descends at the guidance speed limit above this height
-VEL_TIMEOUT_S = 3.0      # a GUIDED velocity command holds this long without a repeat
+VEL_TIMEOUT_S = 3.0      # a GUIDED velocity or attitude command holds this long without a repeat
 RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of home
 RTL_CLIMB_DONE_M = 0.2   # RTL turns for home within this of its altitude
 STICK_DEADBAND = 0.05
@@ -80,14 +84,17 @@ class Mode(IntEnum):
     LAND = 9
     POSHOLD = 16
     BRAKE = 17
+    GUIDED_NOGPS = 20
 
 
 SUPPORTED: tuple[Mode, ...] = (Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD, Mode.RTL,
-                               Mode.LAND, Mode.BRAKE, Mode.AUTO)
+                               Mode.LAND, Mode.BRAKE, Mode.AUTO, Mode.GUIDED_NOGPS)
 #: modes that take NAV_TAKEOFF (the command) on the ground
 USER_TAKEOFF = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
 #: modes that allow arming: AUTO too, as ArduCopter with AUTO_OPTIONS bit 0 (MISSION_START flies)
-ARMABLE = USER_TAKEOFF | {Mode.AUTO}
+ARMABLE = USER_TAKEOFF | {Mode.AUTO, Mode.GUIDED_NOGPS}
+#: modes that take SET_ATTITUDE_TARGET (ArduCopter's in_guided_mode)
+ATTITUDE_MODES = frozenset((Mode.GUIDED, Mode.GUIDED_NOGPS))
 STICK_MODES = frozenset((Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
 ROI_MODES = frozenset((Mode.GUIDED, Mode.AUTO))  # the modes that point at a region of interest
 #: MAVLink standard modes (MAV_STANDARD_MODE) of our custom modes; others are NON_STANDARD (0)
@@ -114,6 +121,8 @@ class NavParams(Params):
                              doc="guided targets farther than this from home are refused")
     stick_timeout_s: float = spec(3.0, 0.1, 120.0, unit="s",
                                   doc="sticks and RC overrides lapse after this long without a repeat")
+    guid_options: int = spec(0, 0, 0xFFFF, doc="GUIDED options; bit 3 (8): SET_ATTITUDE_TARGET's "
+                                              "thrust is a thrust, not a climb rate")
     wp_yaw_behavior: int = spec(YAW_TARGET_NOT_RTL, 0, 3,
                                 doc="heading on a go-to or waypoint without one: 0 keep, 1 face the "
                                     "target, 2 face it except in RTL, 3 along the course")
@@ -132,6 +141,8 @@ class Target:
         self.vel = [0.0, 0.0, 0.0]
         self.carrot = [False, False, False]
         self.yaw, self.yaw_rate, self.yaw_carrot = yaw_rad, 0.0, False
+        self.attitude: tuple[float, float] | None = None  # roll, pitch (rad) instead of north, east
+        self.thrust: float | None = None  # 0..1 of the maximum instead of the altitude
 
     def stop_carrots(self) -> None:
         for i in range(3):
@@ -152,7 +163,8 @@ class Target:
 
     def setpoint(self) -> Setpoint:
         return Setpoint((self.pos[0], self.pos[1], self.pos[2]), self.yaw,
-                        (self.vel[0], self.vel[1], self.vel[2]), self.yaw_rate)
+                        (self.vel[0], self.vel[1], self.vel[2]), self.yaw_rate, self.attitude,
+                        self.thrust)
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,6 +175,20 @@ class GuidedRequest:
     vel_ned_m_s: tuple[float | None, float | None, float | None] = (None, None, None)
     yaw_rad: float | None = None
     yaw_rate_rad_s: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeRequest:
+    """An attitude target (SET_ATTITUDE_TARGET): roll and pitch (rad), a heading (rad) or a yaw
+    rate (rad/s), and a climb rate (m/s, up) or a thrust (0..1 of the maximum)."""
+
+    roll_rad: float | None
+    pitch_rad: float | None
+    yaw_rad: float | None = None
+    yaw_rate_rad_s: float | None = None
+    climb_m_s: float | None = 0.0
+    thrust: float | None = None
+    rates_rad_s: tuple[float, float] | None = None  # roll, pitch rates when no attitude is given
 
 
 class Navigator(Protocol):
@@ -211,6 +237,7 @@ class ModeMachine:
         self._ground_s = 0.0   # time on the ground with a ground target, while flying
         self._idle_s = 0.0     # time armed and idle on the ground
         self._vel_until_s = 0.0
+        self._attitude_rates: tuple[float, float] | None = None  # SET_ATTITUDE_TARGET rates only
         self._sticks = (0.0, 0.0, 0.0, 0.0)
         self._sticks_until_s = -1.0
         self._pos: Vec3 = home_ned_m
@@ -313,6 +340,8 @@ class ModeMachine:
         if self.mode != Mode.GUIDED:
             return False
         t = self.target
+        if t.attitude is not None:  # from angle control back to position control, from here
+            t.hold(self._pos, self._yaw)
         for i in range(3):
             p, v = req.pos_ned_m[i], req.vel_ned_m_s[i]
             if p is not None:
@@ -341,8 +370,53 @@ class ModeMachine:
             self.flying, self._ground_s = True, 0.0  # a target in the air, or a climb, lifts off
         return True
 
+    def guided_attitude(self, req: AttitudeRequest) -> bool:
+        """Fly an attitude target (already validated) in GUIDED or GUIDED_NOGPS; False in any other
+        mode. It holds for 3 s; a positive climb (or thrust) lifts off from the ground."""
+        if self.mode not in ATTITUDE_MODES:
+            return False
+        t = self.target
+        if t.attitude is None:
+            t.hold(self._pos, self._yaw)
+            t.attitude = (0.0, 0.0)
+        self._attitude_rates = req.rates_rad_s
+        if req.roll_rad is not None and req.pitch_rad is not None:
+            t.attitude = (req.roll_rad, req.pitch_rad)
+        t.thrust = req.thrust
+        if req.thrust is None:
+            if not t.carrot[2]:
+                t.pos[2] = self._pos[2]
+            t.vel[2], t.carrot[2] = -(req.climb_m_s or 0.0), True
+        else:
+            t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
+        if req.yaw_rad is not None:
+            t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(req.yaw_rad), req.yaw_rate_rad_s or 0.0, False
+        elif req.yaw_rate_rad_s is not None:
+            if not t.yaw_carrot:
+                t.yaw = self._yaw
+            t.yaw_rate, t.yaw_carrot = req.yaw_rate_rad_s, True
+        self.roi_ned_m, self.face_target, self.takeoff_active = None, False, False
+        self._vel_until_s = self._now_s + VEL_TIMEOUT_S
+        lifts = (req.climb_m_s or 0.0) > CLIMB_LIFTS_M_S or (req.thrust or 0.0) > 0.0
+        if self.armed and not self.flying and lifts:
+            self.flying, self._ground_s = True, 0.0
+        return True
+
+    def _level_off(self) -> None:
+        """Angle control without a fresh target: level, holding the altitude and heading."""
+        t = self.target
+        t.attitude, t.thrust, self._attitude_rates = (0.0, 0.0), None, None
+        t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
+        if t.yaw_carrot:
+            t.yaw, t.yaw_rate, t.yaw_carrot = self._yaw, 0.0, False
+        t.yaw_rate = 0.0
+
     def hold_here(self) -> None:
-        """Stop (at the guidance's deceleration limits) and hold there (a refused GUIDED mask)."""
+        """Stop (at the guidance's deceleration limits) and hold there (a refused GUIDED mask);
+        without position control (GUIDED_NOGPS), level off."""
+        if self.mode == Mode.GUIDED_NOGPS:
+            self._level_off()
+            return
         g = self.config.guidance
         self.face_target = False
         self.target.hold(stopping_point(self._pos, self._vel, g.accel_xy_max_m_s2, g.accel_z_max_m_s2),
@@ -493,6 +567,8 @@ class ModeMachine:
             self._descend()
         elif mode == Mode.AUTO and self.auto is not None:
             self.auto.enter(self)
+        elif mode == Mode.GUIDED_NOGPS:
+            self._level_off()
 
     def rtl_alt_m(self) -> float:
         """RTL_ALT, kept below the fence ceiling (:attr:`rtl_ceiling_m`, set by the autopilot)."""
@@ -506,7 +582,15 @@ class ModeMachine:
 
     def _update_mode(self, dt_s: float) -> None:
         mode, t = self.mode, self.target
-        if mode == Mode.GUIDED:
+        if mode in ATTITUDE_MODES and t.attitude is not None:
+            if self._now_s > self._vel_until_s and (t.attitude != (0.0, 0.0) or t.thrust is not None
+                                                    or t.carrot[2] or t.yaw_carrot):
+                self._level_off()
+            elif self._attitude_rates is not None:  # rates only: integrated into the attitude
+                lim = self.config.guidance.tilt_max_rad
+                t.attitude = tuple(min(max(a + r * dt_s, -lim), lim)
+                                   for a, r in zip(t.attitude, self._attitude_rates))
+        elif mode == Mode.GUIDED:
             if self._now_s > self._vel_until_s and (any(t.carrot) or t.yaw_carrot):
                 t.stop_carrots()
         elif mode in STICK_MODES:

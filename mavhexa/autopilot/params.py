@@ -215,6 +215,7 @@ def _definitions() -> tuple[ParamDef, ...]:
           define("GUID_DIST_MAX", s + "nav.max_dist_m"),
           define("RC_OVERRIDE_TIME", s + "nav.stick_timeout_s"),
           define("WP_YAW_BEHAVIOR", s + "nav.wp_yaw_behavior"),
+          define("GUID_OPTIONS", s + "nav.guid_options"),
           define("FS_GCS_ENABLE", s + "failsafe.gcs_enable"),
           define("FS_GCS_TIMEOUT", s + "failsafe.gcs_timeout_s"),
           define("SYSID_MYGCS", s + "failsafe.gcs_sysid"),

@@ -1,4 +1,5 @@
-"""SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and positional commands -> GuidedRequest.
+"""SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and positional commands -> GuidedRequest;
+SET_ATTITUDE_TARGET -> AttitudeRequest.
 
 Frames (as ArduPilot reads them):
 
@@ -26,8 +27,8 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.modes import GuidedRequest
-from mavhexa.frames import ned_from_geodetic
+from mavhexa.autopilot.modes import AttitudeRequest, GuidedRequest
+from mavhexa.frames import euler_from_quat, ned_from_geodetic
 
 Vec3 = tuple[float, float, float]
 Geo = tuple[float, float, float]  # lat_deg, lon_deg, alt_m AMSL
@@ -174,3 +175,58 @@ def check_distance(req: GuidedRequest, home_ned_m: Vec3, max_dist_m: float) -> N
     d = math.sqrt(sum((p - h) ** 2 for p, h in zip(pos, home_ned_m) if p is not None))
     if d > max_dist_m:
         raise SetpointRefused(f"setpoint refused: {d:.0f} m from home is beyond {max_dist_m:.0f} m")
+
+
+ATT_RATE_BITS = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+                 mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+                 mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+UNIT_QUAT_TOL = 1e-3  # |q|^2 within this of 1, as ArduPilot's Quaternion::is_unit_length
+THRUST_AS_THRUST = 8  # GUID_OPTIONS bit 3
+
+
+def attitude_request(msg, speed_up_m_s: float, speed_down_m_s: float,
+                     guid_options: int) -> AttitudeRequest:
+    """SET_ATTITUDE_TARGET as ArduCopter's ``handle_message_set_attitude_target`` reads it.
+
+    The quaternion (unit length within 1e-3) gives roll, pitch and heading; the body rates go
+    all together or not at all, and with the attitude ignored they are flown as rates (roll and
+    pitch integrated by the caller, yaw as a rate). One partial mask is read as ArduCopter 4.2
+    and older read it: only the yaw rate ignored, beside an attitude (DroneKit's
+    ``set_attitude_target`` example), flies the attitude; ArduCopter 4.3 and later hold. The thrust (0..1) is a climb rate, 0.5
+    holding the altitude and 1 climbing at WPNAV_SPEED_UP (0 descending at the down speed),
+    unless GUID_OPTIONS bit 3 makes it a thrust. A thrust that is ignored, half-given rates
+    or a quaternion that is not a rotation raise :class:`MaskUnsupported` (hold); a non-finite
+    field :class:`SetpointRefused`.
+    """
+    mask = msg.type_mask
+    rates_given = _given(mask, ATT_RATE_BITS)
+    if mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+        raise MaskUnsupported("SET_ATTITUDE_TARGET: the thrust is ignored")
+    if rates_given == (True, True, False) and not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+        rates_given = (False, False, False)  # DroneKit's mask 0b100: the attitude alone
+    if any(rates_given) and not all(rates_given):
+        raise MaskUnsupported("SET_ATTITUDE_TARGET: body rates must be given all together")
+    attitude = not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+    _finite("thrust", msg.thrust)
+    rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate) if all(rates_given) else None
+    if rates is not None:
+        _finite("body rate", *rates)
+        if max(abs(r) for r in rates) > YAW_RATE_MAX_RAD_S:
+            raise SetpointRefused(f"setpoint refused: body rates beyond {YAW_RATE_MAX_RAD_S:g} rad/s")
+    if attitude:
+        _finite("attitude", *msg.q)
+        if abs(sum(v * v for v in msg.q) - 1.0) > UNIT_QUAT_TOL:
+            raise MaskUnsupported("SET_ATTITUDE_TARGET: the quaternion is not of unit length")
+        roll, pitch, yaw = euler_from_quat(tuple(msg.q))
+    elif rates is None:
+        raise MaskUnsupported("SET_ATTITUDE_TARGET: neither an attitude nor body rates")
+    else:
+        roll = pitch = yaw = None
+    if guid_options & THRUST_AS_THRUST:
+        climb, thrust = None, min(max(msg.thrust, 0.0), 1.0)
+    else:
+        t = min(max(msg.thrust, 0.0), 1.0)
+        climb = (t - 0.5) * 2.0 * (speed_up_m_s if t > 0.5 else speed_down_m_s)
+        thrust = None
+    return AttitudeRequest(roll, pitch, yaw, None if rates is None else rates[2], climb, thrust,
+                           None if attitude or rates is None else rates[:2])

@@ -31,14 +31,15 @@ from mavhexa.core import laws
 from mavhexa.core.guidance import attitude_filter, clamp, thrust_and_tilt, wrap_pi
 from mavhexa.core.jit import kernel
 from mavhexa.core.layout import (C_CONTROLLER, C_COS_TILT, C_FF, C_FILT_W, C_GAINS, C_GRAV, C_J,
-                                 C_KDM, C_KR, C_LAW, C_MASS, C_MIN_UP, C_MODEL, C_OBS_GAIN, C_PID,
+                                 C_KDM, C_KR, C_LAW, C_MASS, C_MIN_UP, C_MODEL, C_OBS_GAIN, C_PID, C_THRUST_MAX,
                                  C_SWITCH, C_TAN_TILT, F_GROUND, GAIN_STRIDE, K_EUL, K_EUL_RATE,
                                  K_OMEGA, K_POS, K_QUAT, K_RATE, K_VEL, O_ATT_RATE, O_ATT_SP,
                                  O_D_ACC, O_D_ANG, O_MOMENT, O_SURF, O_THRUST, O_U_ANG,
                                  O_U_THRUST, OBS_ANG, OBS_LIN, P_ANGLE_RP, P_ANGLE_YAW, P_POS_XY,
                                  P_POS_Z, P_RATE_RP, P_RATE_YAW, P_VEL_XY, P_VEL_Z, P_VMAX_XY,
                                  P_VMAX_Z, S_ACC, S_ENV, S_FILTER, S_LAW, S_OBS, S_OUT, S_PID,
-                                 S_SHAPER, S_TRUTH, Controller, Feedforward, Law, Model,
+                                 S_SHAPER, S_SP, S_TRUTH, SP_ATTITUDE, SP_PITCH, SP_ROLL,
+                                 SP_THRUST, Controller, Feedforward, Law, Model,
                                  Switching)
 from mavhexa.core.plant import body_moment_from_ned, body_rates_from_euler, rotor_wrench
 
@@ -143,13 +144,35 @@ def sliding(st, c, axis, e, de, acc_ref, dt):
 @kernel
 def tilt(st, c, dt):
     """The thrust (N) for the acc block's thrust acceleration, and the attitude command filters
-    advanced towards its roll and pitch set points."""
+    advanced towards its roll and pitch set points; a given attitude (within the tilt limit)
+    and a given thrust (a fraction of the maximum, tilt-compensated) take their places."""
     thrust, roll_d, pitch_d = thrust_and_tilt(
         st[S_ACC], st[S_ACC + 1], st[S_ACC + 2], st[K_EUL + 2], st[K_EUL], st[K_EUL + 1],
         c[C_MASS], c[C_TAN_TILT], c[C_COS_TILT], c[C_MIN_UP])
+    if st[S_SP + SP_ATTITUDE] != 0.0:
+        roll_d, pitch_d = limit_tilt(st[S_SP + SP_ROLL], st[S_SP + SP_PITCH], c[C_COS_TILT])
+        if st[S_SP + SP_THRUST] >= 0.0:
+            level = math.cos(st[K_EUL]) * math.cos(st[K_EUL + 1])
+            level = c[C_COS_TILT] if c[C_COS_TILT] > level else level
+            thrust = st[S_SP + SP_THRUST] * c[C_THRUST_MAX] / level
     attitude_filter(st, S_FILTER, c[C_FILT_W], roll_d, dt)
     attitude_filter(st, S_FILTER + 3, c[C_FILT_W], pitch_d, dt)
     return thrust
+
+
+@kernel
+def limit_tilt(roll, pitch, cos_tilt_max):
+    """(roll, pitch) rad scaled down together until cos(roll) cos(pitch) >= cos_tilt_max."""
+    if math.cos(roll) * math.cos(pitch) >= cos_tilt_max:
+        return roll, pitch
+    lo, hi = 0.0, 1.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if math.cos(mid * roll) * math.cos(mid * pitch) >= cos_tilt_max:
+            lo = mid
+        else:
+            hi = mid
+    return lo * roll, lo * pitch
 
 
 @kernel

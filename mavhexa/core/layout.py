@@ -69,6 +69,14 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("thrust", 1), ("moment", 3), ("u_thrust", 3), ("u_ang", 3), ("attitude_sp", 3),
     ("attitude_sp_rate", 3), ("surfaces", 6), ("dist_acc_est", 3), ("dist_ang_est", 3))
 
+# ------------------------------------------------------------------ the set point block
+# a position target (pos NED m, yaw rad, their rate feed-forwards), and optionally the roll
+# and pitch (rad) instead of the horizontal position, and a thrust instead of the altitude
+(SP_POS, SP_YAW, SP_VEL_FF, SP_YAW_RATE_FF, SP_ATTITUDE, SP_ROLL, SP_PITCH, SP_THRUST,
+ SP_SIZE) = offsets(("pos", 3), ("yaw", 1), ("vel_ff", 3), ("yaw_rate_ff", 1),
+                    ("attitude given", 1), ("roll", 1), ("pitch", 1),
+                    ("thrust: fraction of the maximum, or < 0 for the altitude law", 1))
+
 # ------------------------------------------------------------------ the state buffer
 (S_X, S_XN, S_XT, S_K1, S_K2, S_K3, S_K4, S_KIN, S_SHAPER, S_OUT, S_MIX, S_CMD, S_TRUTH,
  S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_SCRATCH,
@@ -88,7 +96,7 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("observers", 14),  # lin, ang: (z 3, estimate 3, started)
     ("sta", 6),  # the super-twisting integrals, x y z roll pitch yaw
     ("pid", 18),  # vel x y z, rate p q r: (integral, previous error, has previous)
-    ("setpoint", 8),  # pos NED 3 m, yaw rad, vel_ff NED 3 m/s, yaw_rate_ff rad/s
+    ("setpoint", SP_SIZE),  # see SP_* below
     ("clip", MOTORS_MAX),  # the commands within the rotor speed limits
     ("acc", 3),  # scratch: the outer then the inner loop's accelerations
     ("flags", 5),  # on ground, armed, time s, NaN rejects, mixer saturated
@@ -103,7 +111,7 @@ SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks
 (C_MODEL, C_RK2, C_CONTROLLER, C_SWITCH, C_FF, C_N, C_NX, C_MASS, C_GRAV, C_INV_M, C_KDM,
  C_J, C_KR, C_JR, C_INV_TAU, C_KT, C_W_LO, C_W_HI, C_ROLL_K, C_PITCH_K, C_YAW_K, C_SPIN, C_B,
  C_DAMP_J, C_MIN_UP, C_TAN_TILT, C_COS_TILT, C_OBS_GAIN, C_LAW, C_GAINS, C_PID, C_SHAPERS,
- C_FILT_W, C_FAILED, C_MIXER, C_SIZE) = offsets(
+ C_FILT_W, C_THRUST_MAX, C_FAILED, C_MIXER, C_SIZE) = offsets(
     ("model", 1), ("rk2", 1), ("controller", 1), ("switching", 1), ("feedforward", 1),
     ("rotors", 1), ("state size", 1),
     ("mass", 1), ("gravity", 1), ("1/mass", 1), ("drag/mass", 1), ("inertia", 3),
@@ -115,7 +123,7 @@ SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks
     ("gains", 30),  # x y z roll pitch yaw: (lam, k, phi, k1, k2)
     ("pid", 24),  # see P_* below
     ("shapers", 20),  # x y z yaw: (k, rate lo, rate hi, accel max, linear)
-    ("filter w", 1), ("failed", MOTORS_MAX), ("mixer", M_SIZE))
+    ("filter w", 1), ("thrust max", 1), ("failed", MOTORS_MAX), ("mixer", M_SIZE))
 GAIN_STRIDE = 5
 # the PID block: position P, velocity PID, angle P, rate PID, velocity limits
 (P_POS_XY, P_POS_Z, P_VEL_XY, P_VEL_Z, P_ANGLE_RP, P_ANGLE_YAW, P_RATE_RP, P_RATE_YAW, P_VMAX_XY,

@@ -13,7 +13,7 @@ import numpy as np
 
 from mavhexa.core import control, plant
 from mavhexa.core.layout import (C_B, C_CONTROLLER, C_COS_TILT, C_DAMP_J, C_FAILED, C_FF,
-                                 C_FILT_W, C_GAINS, C_GRAV, C_INV_M, C_INV_TAU, C_J, C_JR, C_KDM,
+                                 C_FILT_W, C_GAINS, C_THRUST_MAX, C_GRAV, C_INV_M, C_INV_TAU, C_J, C_JR, C_KDM,
                                  C_KR, C_KT, C_LAW, C_MASS, C_MIN_UP, C_MIXER, C_MODEL, C_N, C_NX,
                                  C_OBS_GAIN, C_PID, C_PITCH_K, C_RK2, C_ROLL_K, C_SHAPERS, C_SIZE,
                                  C_SPIN, C_SWITCH, C_TAN_TILT, C_W_HI, C_W_LO, C_YAW_K,
@@ -86,6 +86,7 @@ def constants(config: Config, failed=(), reallocate: bool = True) -> np.ndarray:
     for i, (k, lo, hi, acc) in enumerate(limits):
         c[C_SHAPERS + 5 * i:C_SHAPERS + 5 * i + 5] = (k, lo, hi, acc, acc / (k * k))
     c[C_FILT_W] = g.attitude_filter_rad_s
+    c[C_THRUST_MAX] = n * kt * rotor.omega_max_rad_s * rotor.omega_max_rad_s
     # SIM_MOT_WMIN above SIM_MOT_WMAX cannot fly (a pre-arm failure); the mixer then works
     # with the upper limit alone
     w_lo = rotor.omega_min_rad_s if rotor.omega_min_rad_s <= rotor.omega_max_rad_s else 0.0

@@ -14,7 +14,8 @@ from mavhexa.core.guidance import shape, shape_xy
 from mavhexa.core.jit import kernel, parallel_kernel, prange
 from mavhexa.core.layout import (C_FAILED, C_MIXER, C_N, C_SHAPERS, F_ARMED, F_NAN, F_SATURATED,
                                  F_TIME, K_EUL, K_POS, K_VEL, NAN_REJECT, NEED_NOISE, O_MOMENT,
-                                 O_THRUST, S_CMD, S_ENV, S_MIX, S_OUT, S_SCRATCH, S_SHAPER, S_SP)
+                                 O_THRUST, S_CMD, S_ENV, S_MIX, S_OUT, S_SCRATCH, S_SHAPER, S_SP,
+                                 SP_ATTITUDE)
 from mavhexa.core.mixer import mix
 
 
@@ -30,11 +31,17 @@ def hold_reference_here(st):
 
 @kernel
 def shape_reference(st, c, dt):
-    """Advance the reference towards the set point block: north and east together, then
-    down and yaw."""
+    """Advance the reference towards the set point block: north and east together (or, when
+    the attitude is given, along with the vehicle, so that nothing winds up), then down and
+    yaw."""
     k = C_SHAPERS
-    shape_xy(st, S_SHAPER, st[S_SP], st[S_SP + 1], dt, c[k], c[k + 2], c[k + 3], c[k + 4],
-             st[S_SP + 4], st[S_SP + 5])
+    if st[S_SP + SP_ATTITUDE] != 0.0:
+        for i in range(2):
+            at = S_SHAPER + 3 * i
+            st[at], st[at + 1], st[at + 2] = st[K_POS + i], st[K_VEL + i], 0.0
+    else:
+        shape_xy(st, S_SHAPER, st[S_SP], st[S_SP + 1], dt, c[k], c[k + 2], c[k + 3], c[k + 4],
+                 st[S_SP + 4], st[S_SP + 5])
     for i in range(2, 4):
         k = C_SHAPERS + 5 * i
         shape(st, S_SHAPER + 3 * i, st[S_SP + i], dt, c[k], c[k + 1], c[k + 2], c[k + 3],

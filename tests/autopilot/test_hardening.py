@@ -241,10 +241,10 @@ def test_a_file_that_cannot_be_written_blocks_arming_until_it_can(gcs):
 
 def test_an_unhandled_message_is_named_once_never_silence(gcs):
     for _ in range(5):
-        gcs.send(gcs.tx.set_attitude_target_encode(0, 1, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5))
+        gcs.send(gcs.tx.landing_target_encode(0, 0, 0, 0.1, 0.1, 5.0, 0.1, 0.1))
         gcs.send(gcs.tx.system_time_encode(0, 0))  # asks for nothing: no text
     gcs.run(0.1)
-    assert gcs.texts().count("SET_ATTITUDE_TARGET is not supported by this vehicle") == 1
+    assert gcs.texts().count("LANDING_TARGET is not supported by this vehicle") == 1
     assert not any("SYSTEM_TIME" in t for t in gcs.texts())
 
 

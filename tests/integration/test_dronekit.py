@@ -151,3 +151,35 @@ def test_reboot_silences_the_heartbeat_and_reloads_stored_parameters(drone):
     wait_for(lambda: len(last) >= 2 and time.monotonic() - last[-1] < 1.0, 10, "heartbeats again")
     v.parameters["RTL_ALT"]  # noqa: B018 - read back after the reboot
     wait_for(lambda: v.parameters["RTL_ALT"] == 2500, 10, "RTL_ALT after the reboot")
+
+
+def test_guided_nogps_attitude_targets_as_the_set_attitude_target_example_sends_them(drone):
+    """The set_attitude_target example's messages: GUIDED_NOGPS, thrust 0.7 climbs, 0.5 holds,
+    a pitch of -5° flies forward (type_mask 0b100, the yaw rate ignored)."""
+    v, _ = drone()
+    wait_for(lambda: v.is_armable, 20, "is_armable")
+    v.mode = VehicleMode("GUIDED_NOGPS")
+    wait_for(lambda: v.mode.name == "GUIDED_NOGPS", 10, "GUIDED_NOGPS")
+    v.armed = True
+    wait_for(lambda: v.armed, 10, "armed")
+
+    def send(pitch_deg: float, thrust: float) -> None:
+        half = math.radians(pitch_deg) / 2
+        v.send_mavlink(v.message_factory.set_attitude_target_encode(
+            0, 1, 1, 0b00000100, [math.cos(half), 0.0, math.sin(half), 0.0], 0, 0, 0, thrust))
+
+    def hold(pitch_deg: float, thrust: float, cond, seconds: float, what: str):
+        end = time.monotonic() + timeout(seconds)
+        while time.monotonic() < end:
+            send(pitch_deg, thrust)
+            if cond():
+                return
+            time.sleep(0.1 / SPEEDUP)
+        raise AssertionError(f"timed out waiting for {what}")
+
+    hold(0.0, 0.7, lambda: v.location.global_relative_frame.alt > 2.4, 20, "the climb to 2.4 m")
+    north0 = v.location.local_frame.north or 0.0
+    hold(-5.0, 0.5, lambda: (v.location.local_frame.north or 0.0) > north0 + 2.0, 20,
+         "2 m forward at -5° pitch")
+    assert abs(math.degrees(v.attitude.pitch) + 5.0) < 1.0
+    assert v.location.global_relative_frame.alt > 2.0
