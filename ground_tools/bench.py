@@ -138,7 +138,7 @@ def saturated_fraction(cfg: Config, failed: tuple[int, ...], ticks: int) -> floa
 def core_buffers(cfg: Config) -> tuple:
     """(st, c, es, ec) of a hovering vehicle as the core takes them (lists in plain Python)."""
     vehicle, env = hover_vehicle(cfg)
-    vehicle.st[L.S_SP:L.S_SP + 8] = (*HOVER.pos_ned_m, HOVER.yaw_rad, 0.0, 0.0, 0.0, 0.0)
+    vehicle.step(1.0 / cfg.sim.rate_hz, HOVER, env)  # loads the set point block
     st, c = vehicle.st, vehicle.c
     if not jit.HAVE_NUMBA:
         st, c = st.tolist(), c.tolist()

@@ -15,8 +15,14 @@ Modes (ArduCopter numbers):
   (or a thrust); the horizontal position is not held. Without a fresh target for 3 s it levels
   and holds its altitude and heading, as ArduCopter's angle control does.
 - LOITER (5) and POSHOLD (16): hold position and heading; sticks move them.
-- ALT_HOLD (2): hold altitude and heading; sticks fly it, and the horizontal position is not
-  held (it drifts with the wind).
+- STABILIZE (0): the pilot's sticks as ArduCopter reads them: roll and pitch sticks are lean
+  angles (full deflection ANGLE_MAX), the throttle a thrust (mid-stick the hover thrust), the
+  yaw stick a yaw rate.
+- ACRO (1): roll, pitch and yaw sticks are rates (ACRO_RP_RATE, ACRO_Y_RATE at full
+  deflection); with the sticks centred the attitude levels (ArduCopter's ACRO_TRAINER 2:
+  levelling and limited to ANGLE_MAX); the throttle as in STABILIZE.
+- ALT_HOLD (2): lean angles and yaw rate as in STABILIZE, the throttle a climb rate (mid-stick
+  holds the altitude); the horizontal position is not held (it drifts with the wind).
 - RTL (6): climb to RTL_ALT (if lower), fly home, land, disarm.
 - LAND (9): descend where it is (fast above 10 m, LAND_SPEED below), disarm on touchdown.
 - BRAKE (17): stop as hard as the limits allow, then hold.
@@ -63,7 +69,10 @@ VEL_TIMEOUT_S = 3.0      # a GUIDED velocity or attitude command holds this long
 RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of home
 RTL_CLIMB_DONE_M = 0.2   # RTL turns for home within this of its altitude
 STICK_DEADBAND = 0.05
-ALT_HOLD_COAST = 0.9     # ALT_HOLD, sticks centred: the target velocity is this much of the vehicle's
+ACRO_RP_RATE_RAD_S = math.radians(360.0)  # ACRO's roll and pitch rate at full stick (ArduCopter)
+ACRO_Y_RATE_RAD_S = math.radians(202.5)   # and its yaw rate
+ACRO_LEVEL_1_S = 1.0     # ACRO with the sticks centred: the attitude levels at this rate (ACRO_BAL_*)
+HOVER_THROTTLE_RANGE = (0.125, 0.6875)  # MOT_THST_HOVER's range in ArduCopter
 ROI_NEAR_M = 1.0         # closer than this (horizontally) to the ROI, the heading is kept
 LOOK_NEAR_M = 2.0        # closer than this to the target, WP_YAW_BEHAVIOR keeps the heading
 COURSE_MIN_M_S = 1.0     # WP_YAW_BEHAVIOR 3 turns along the course only above this ground speed
@@ -87,15 +96,18 @@ class Mode(IntEnum):
     GUIDED_NOGPS = 20
 
 
-SUPPORTED: tuple[Mode, ...] = (Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD, Mode.RTL,
-                               Mode.LAND, Mode.BRAKE, Mode.AUTO, Mode.GUIDED_NOGPS)
+SUPPORTED: tuple[Mode, ...] = (Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD, Mode.GUIDED, Mode.LOITER,
+                               Mode.POSHOLD, Mode.RTL, Mode.LAND, Mode.BRAKE, Mode.AUTO,
+                               Mode.GUIDED_NOGPS)
 #: modes that take NAV_TAKEOFF (the command) on the ground
 USER_TAKEOFF = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
 #: modes that allow arming: AUTO too, as ArduCopter with AUTO_OPTIONS bit 0 (MISSION_START flies)
-ARMABLE = USER_TAKEOFF | {Mode.AUTO, Mode.GUIDED_NOGPS}
+ARMABLE = USER_TAKEOFF | {Mode.AUTO, Mode.GUIDED_NOGPS, Mode.STABILIZE, Mode.ACRO}
 #: modes that take SET_ATTITUDE_TARGET (ArduCopter's in_guided_mode)
 ATTITUDE_MODES = frozenset((Mode.GUIDED, Mode.GUIDED_NOGPS))
-STICK_MODES = frozenset((Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
+STICK_MODES = frozenset((Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD, Mode.STABILIZE, Mode.ACRO))
+#: the modes whose roll and pitch sticks fly the attitude, not a velocity
+ATTITUDE_STICK_MODES = frozenset((Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD))
 ROI_MODES = frozenset((Mode.GUIDED, Mode.AUTO))  # the modes that point at a region of interest
 #: MAVLink standard modes (MAV_STANDARD_MODE) of our custom modes; others are NON_STANDARD (0)
 STANDARD_MODE = {Mode.LOITER: 1, Mode.ALT_HOLD: 4, Mode.RTL: 5, Mode.AUTO: 6, Mode.LAND: 7}
@@ -594,7 +606,7 @@ class ModeMachine:
             if self._now_s > self._vel_until_s and (any(t.carrot) or t.yaw_carrot):
                 t.stop_carrots()
         elif mode in STICK_MODES:
-            self._fly_sticks()
+            self._fly_sticks(dt_s)
         elif mode == Mode.LAND:
             if self.flying:
                 self._descend()
@@ -606,7 +618,7 @@ class ModeMachine:
             if self.rtl_stage and self.flying:
                 self._fly_rtl()
 
-    def _fly_sticks(self) -> None:
+    def _fly_sticks(self, dt_s: float) -> None:
         g, t = self.config.guidance, self.target
         x, y, z, r = self._sticks if self._now_s <= self._sticks_until_s else (0.0, 0.0, 0.0, 0.0)
         if not self.flying:
@@ -615,30 +627,68 @@ class ModeMachine:
                 t.hold(self._pos, self._yaw)
             else:
                 return
+        if self.mode in ATTITUDE_STICK_MODES:
+            self._fly_attitude_sticks(x, y, z, r, dt_s)
+            return
         cy, sy = math.cos(self._yaw), math.sin(self._yaw)
         vn = (cy * x - sy * y) * g.speed_xy_max_m_s
         ve = (sy * x + cy * y) * g.speed_xy_max_m_s
-        if self.mode == Mode.ALT_HOLD:  # the horizontal position is not held: the target
-            t.pos[0], t.pos[1] = self._pos[0], self._pos[1]  # rides with the vehicle, which
-            if vn == 0.0 and ve == 0.0:                      # coasts to a stop when centred
-                vn, ve = self._vel[0] * ALT_HOLD_COAST, self._vel[1] * ALT_HOLD_COAST
-            t.vel[0], t.vel[1] = vn, ve
-            t.carrot[0] = t.carrot[1] = False
-        else:
-            for i, v in ((0, vn), (1, ve)):
-                if v != 0.0:
-                    t.vel[i], t.carrot[i] = v, True
-                elif t.carrot[i]:
-                    t.vel[i], t.carrot[i] = 0.0, False
+        for i, v in ((0, vn), (1, ve)):
+            if v != 0.0:
+                t.vel[i], t.carrot[i] = v, True
+            elif t.carrot[i]:
+                t.vel[i], t.carrot[i] = 0.0, False
+        self._climb_stick(z)
+        self._yaw_stick(r * g.yaw_rate_max_rad_s)
+
+    def _climb_stick(self, z: float) -> None:
+        """The throttle stick as a climb rate (GDN_SPD_UP / DN at full deflection)."""
+        g, t = self.config.guidance, self.target
         if z != 0.0:
             t.vel[2] = -z * (g.speed_up_max_m_s if z > 0 else g.speed_down_max_m_s)
             t.carrot[2] = True
         elif t.carrot[2]:
             t.vel[2], t.carrot[2] = 0.0, False
-        if r != 0.0:
-            t.yaw_rate, t.yaw_carrot = r * g.yaw_rate_max_rad_s, True
+
+    def _yaw_stick(self, rate_rad_s: float) -> None:
+        t = self.target
+        if rate_rad_s != 0.0:
+            t.yaw_rate, t.yaw_carrot = rate_rad_s, True
         elif t.yaw_carrot:
             t.yaw_rate, t.yaw_carrot = 0.0, False
+
+    def _fly_attitude_sticks(self, x: float, y: float, z: float, r: float, dt_s: float) -> None:
+        """STABILIZE, ACRO, ALT_HOLD: forward x, right y, throttle z, yaw r, each -1..1."""
+        g, t = self.config.guidance, self.target
+        lim = g.tilt_max_rad
+        if t.attitude is None:
+            t.hold(self._pos, self._yaw)
+            t.attitude = (0.0, 0.0)
+        if self.mode == Mode.ACRO:  # rates, levelling when centred, within ANGLE_MAX
+            roll, pitch = t.attitude
+            roll += (y * ACRO_RP_RATE_RAD_S if y else -ACRO_LEVEL_1_S * roll) * dt_s
+            pitch += (-x * ACRO_RP_RATE_RAD_S if x else -ACRO_LEVEL_1_S * pitch) * dt_s
+            t.attitude = (min(max(roll, -lim), lim), min(max(pitch, -lim), lim))
+            self._yaw_stick(r * ACRO_Y_RATE_RAD_S)
+        else:
+            t.attitude = (y * lim, -x * lim)  # a forward stick pitches the nose down
+            self._yaw_stick(r * g.yaw_rate_max_rad_s)
+        if self.mode == Mode.ALT_HOLD:
+            t.thrust = None
+            self._climb_stick(z)
+            return
+        t.thrust = self.throttle_to_thrust(0.5 * (z + 1.0))
+        t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
+
+    def throttle_to_thrust(self, throttle: float) -> float:
+        """ArduCopter's manual throttle curve: 0..1 of the stick to 0..1 of the rotors' maximum
+        thrust, mid-stick giving the hover thrust (MOT_THST_HOVER, here from the airframe)."""
+        a, rotor = self.config.airframe, self.config.rotor
+        hover = a.mass_kg * a.gravity_m_s2 / thrust_n(a, rotor.omega_max_rad_s, len(a.motors))
+        hover = min(max(hover, HOVER_THROTTLE_RANGE[0]), HOVER_THROTTLE_RANGE[1])
+        if throttle <= 0.5:
+            return 2.0 * throttle * hover
+        return hover + (throttle - 0.5) * 2.0 * (1.0 - hover)
 
     def _fly_rtl(self) -> None:
         t, home = self.target, self.home_ned_m

@@ -1,4 +1,4 @@
-"""LOITER, ALT_HOLD, POSHOLD (sticks), BRAKE, landing and auto-disarm."""
+"""STABILIZE, ACRO, ALT_HOLD, LOITER, POSHOLD (sticks), BRAKE, landing and auto-disarm."""
 
 import math
 
@@ -6,6 +6,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot.modes import Mode
+from mavhexa.core.layout import C_THRUST_MAX
 
 MODE, ARM = mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
@@ -117,3 +118,59 @@ def test_rtl_or_land_on_the_ground_disarms(gcs):
     gcs.command(MODE, 1, Mode.RTL)
     gcs.run(0.1)
     assert not gcs.ap.modes.armed
+
+
+def stick_flight(gcs, mode):
+    gcs.command(MODE, 1, mode)
+    assert gcs.command(ARM, 1).result == 0
+
+
+def test_stabilize_sticks_are_lean_angles_and_the_throttle_a_thrust(gcs):
+    stick_flight(gcs, Mode.STABILIZE)
+    sticks(gcs, z=800, seconds=2.0)       # 80 % throttle: above the hover thrust, it climbs
+    assert gcs.ap.modes.flying and gcs.ap.signals().kin.vel_ned_m_s[2] < -1.0
+    thrust = gcs.ap.signals().control.thrust_n
+    expect = gcs.ap.modes.throttle_to_thrust(0.8) * gcs.ap.vehicle.c[C_THRUST_MAX]
+    assert thrust == pytest.approx(expect, rel=0.01)  # level: the tilt compensation is ~1
+    tilt = gcs.ap.tree.config.guidance.tilt_max_rad
+    sticks(gcs, x=500, z=500, seconds=2.0)  # half forward, hover throttle: half ANGLE_MAX nose down
+    assert gcs.ap.signals().kin.euler_rad[1] == pytest.approx(-tilt / 2, abs=0.02)
+    sticks(gcs, x=500, y=-1000, z=500, seconds=2.0)  # and full left: both, within the tilt limit
+    roll, pitch, _ = gcs.ap.signals().kin.euler_rad
+    assert pitch / roll == pytest.approx(0.5, abs=0.03) and roll < 0.0
+    assert math.cos(roll) * math.cos(pitch) == pytest.approx(math.cos(tilt), abs=0.01)
+    sticks(gcs, z=500, r=1000, seconds=2.0)  # full right yaw: GDN_YAW_RATE
+    assert gcs.ap.signals().ref.yaw_rate_rad_s == pytest.approx(
+        gcs.ap.tree.config.guidance.yaw_rate_max_rad_s, rel=1e-6)
+    assert gcs.ap.signals().kin.euler_rate_rad_s[2] == pytest.approx(
+        gcs.ap.tree.config.guidance.yaw_rate_max_rad_s, rel=0.1)
+
+
+def test_the_manual_throttle_curve_gives_the_hover_thrust_at_mid_stick(gcs):
+    a = gcs.ap.tree.config.airframe
+    c = gcs.ap.vehicle.c
+    assert gcs.ap.modes.throttle_to_thrust(0.5) * c[C_THRUST_MAX] == pytest.approx(
+        a.mass_kg * a.gravity_m_s2)
+    assert gcs.ap.modes.throttle_to_thrust(0.0) == 0.0 and gcs.ap.modes.throttle_to_thrust(1.0) == 1.0
+
+
+def test_acro_sticks_are_rates_and_centred_it_levels(gcs):
+    stick_flight(gcs, Mode.ACRO)
+    sticks(gcs, z=800, seconds=2.0)
+    sticks(gcs, y=50, z=500, seconds=0.3)     # 5 % right: 18°/s of roll
+    rate = gcs.ap.signals().kin.rate_frd_rad_s[0]
+    assert rate == pytest.approx(math.radians(18), abs=math.radians(4))
+    sticks(gcs, z=500, seconds=4.0)           # centred: back to level
+    assert abs(gcs.ap.signals().kin.euler_rad[0]) < math.radians(1)
+
+
+def test_alt_hold_sticks_lean_and_the_throttle_holds_altitude(gcs):
+    stick_flight(gcs, Mode.ALT_HOLD)
+    sticks(gcs, z=1000, seconds=3.0)
+    sticks(gcs, z=500, seconds=2.0)
+    h = -gcs.ap.position_ned_m()[2]
+    sticks(gcs, x=-400, z=500, seconds=2.0)   # pull back: nose up 40 % of ANGLE_MAX
+    pitch = gcs.ap.signals().kin.euler_rad[1]
+    assert pitch == pytest.approx(0.4 * gcs.ap.tree.config.guidance.tilt_max_rad, abs=0.02)
+    assert gcs.ap.signals().kin.vel_ned_m_s[0] < -1.0
+    assert -gcs.ap.position_ned_m()[2] == pytest.approx(h, abs=0.5)

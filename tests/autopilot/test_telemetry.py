@@ -126,7 +126,7 @@ def test_available_and_current_modes(gcs):
     assert [m.custom_mode for m in modes] == [int(m) for m in SUPPORTED]
     assert {m.number_modes for m in modes} == {len(SUPPORTED)}
     assert [m.mode_index for m in modes] == list(range(1, len(SUPPORTED) + 1))
-    assert modes[0].mode_name == "GUIDED"
+    assert modes[0].mode_name == "STABILIZE"
     one = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                               development.MAVLINK_MSG_ID_AVAILABLE_MODES, 3, 0, 0, 0, 0, 0))
     assert [m.mode_index for m in one[1:]] == [3]
