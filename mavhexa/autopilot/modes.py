@@ -236,7 +236,7 @@ class ModeMachine:
         self.nav, self.config = nav, config
         self.home_ned_m = home_ned_m
         self.notify = notify
-        self.mode = Mode.LOITER
+        self.mode = Mode.STABILIZE  # as ArduCopter starts
         self.armed = False
         self.flying = False
         self.takeoff_active = False

@@ -22,7 +22,7 @@ def test_heartbeat_identity_and_mode_mapping(gcs):
     assert hb.type == mavlink.MAV_TYPE_HEXAROTOR and hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    assert hb.custom_mode == Mode.LOITER
+    assert hb.custom_mode == Mode.STABILIZE  # as ArduCopter starts
     assert hb.system_status == mavlink.MAV_STATE_STANDBY
 
 
@@ -132,7 +132,7 @@ def test_available_and_current_modes(gcs):
     assert [m.mode_index for m in one[1:]] == [3]
     cur = gcs.send(gcs.tx.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                               development.MAVLINK_MSG_ID_CURRENT_MODE, 0, 0, 0, 0, 0, 0))[1]
-    assert cur.custom_mode == Mode.LOITER and cur.standard_mode == development.MAV_STANDARD_MODE_POSITION_HOLD
+    assert cur.custom_mode == Mode.STABILIZE and cur.standard_mode == 0  # no standard mode
 
 
 def test_every_stream_encodes_in_flight():

@@ -36,7 +36,7 @@ def test_dashboard_frames_and_parameters_both_ways(vehicle, client):
                     if m["type"] == kind and cond(m):
                         return m
             frame = await next_of("frame")
-            assert frame["mode"] == "LOITER" and frame["armed"] is False and frame["battery_v"] > 16
+            assert frame["mode"] == "STABILIZE" and frame["armed"] is False and frame["battery_v"] > 16
             await ws.send(json.dumps({"type": "set_param", "name": "SIM_WIND_SPD", "value": 4.0, "id": 1}))
             ack = await next_of("ack")
             assert ack["id"] == 1 and ack["value"] == 4.0

@@ -104,6 +104,6 @@ def test_simcontrol_parameters_commands_and_status():
     assert rt.ap.tree.config.environment.disturbances == ()
     assert sim.command("dance") is not None
     status = sim.status()
-    assert status["mode"] == "LOITER" and status["armed"] is False and status["landed"] is True
+    assert status["mode"] == "STABILIZE" and status["armed"] is False and status["landed"] is True
     assert status["gcs_connected"] is False and 99 < status["battery_pct"] <= 100
     assert type(sim.signals().on_ground) is bool
