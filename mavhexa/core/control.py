@@ -39,7 +39,8 @@ from mavhexa.core.layout import (C_CONTROLLER, C_COS_TILT, C_FF, C_FILT_W, C_GAI
                                  P_POS_Z, P_RATE_RP, P_RATE_YAW, P_VEL_XY, P_VEL_Z, P_VMAX_XY,
                                  P_VMAX_Z, S_ACC, S_ENV, S_FILTER, S_LAW, S_OBS, S_OUT, S_PID,
                                  S_SHAPER, S_SP, S_TRUTH, SP_ATTITUDE, SP_PITCH, SP_ROLL,
-                                 SP_THRUST, Controller, Feedforward, Law, Model,
+                                 SP_THRUST, T_CP, T_CR, T_CY, T_SP, T_SR, T_SY, T_TP,
+                                 Controller, Feedforward, Law, Model,
                                  Switching)
 from mavhexa.core.plant import body_moment_from_ned, body_rates_from_euler, rotor_wrench
 
@@ -147,16 +148,18 @@ def tilt(st, c, dt):
     advanced towards its roll and pitch set points; a given attitude (within the tilt limit)
     and a given thrust (a fraction of the maximum, tilt-compensated) take their places."""
     thrust, roll_d, pitch_d = thrust_and_tilt(
-        st[S_ACC], st[S_ACC + 1], st[S_ACC + 2], st[K_EUL + 2], st[K_EUL], st[K_EUL + 1],
+        st[S_ACC], st[S_ACC + 1], st[S_ACC + 2], st[T_CY], st[T_SY], st[T_CR], st[T_CP],
         c[C_MASS], c[C_TAN_TILT], c[C_COS_TILT], c[C_MIN_UP])
     if st[S_SP + SP_ATTITUDE] != 0.0:
         roll_d, pitch_d = limit_tilt(st[S_SP + SP_ROLL], st[S_SP + SP_PITCH], c[C_COS_TILT])
         if st[S_SP + SP_THRUST] >= 0.0:
-            level = math.cos(st[K_EUL]) * math.cos(st[K_EUL + 1])
+            level = st[T_CR] * st[T_CP]
             level = c[C_COS_TILT] if c[C_COS_TILT] > level else level
             thrust = st[S_SP + SP_THRUST] * c[C_THRUST_MAX] / level
-    attitude_filter(st, S_FILTER, c[C_FILT_W], roll_d, dt)
-    attitude_filter(st, S_FILTER + 3, c[C_FILT_W], pitch_d, dt)
+    w = c[C_FILT_W]
+    e = math.exp(-w * dt)
+    attitude_filter(st, S_FILTER, w, roll_d, dt, e)
+    attitude_filter(st, S_FILTER + 3, w, pitch_d, dt, e)
     return thrust
 
 
@@ -199,10 +202,8 @@ def moment(st, c, e0, e1, e2, paper, d_ang):
     if paper:
         dw0, dw1, dw2 = e0, e1, e2
     else:
-        roll, pitch = st[K_EUL], st[K_EUL + 1]
         dr, dp = st[K_EUL_RATE], st[K_EUL_RATE + 1]
-        sr, cr, cp, tp = math.sin(roll), math.cos(roll), math.cos(pitch), math.tan(pitch)
-        sp = math.sin(pitch)
+        sr, cr, cp, tp, sp = st[T_SR], st[T_CR], st[T_CP], st[T_TP], st[T_SP]
         a_, b_ = sr * q + cr * r, cr * q - sr * r
         dw0, dw1, dw2 = body_rates_from_euler(
             cr, sr, cp, sp, e0 - (dr * b_ * tp + a_ * dp / (cp * cp)), e1 - -dr * a_,
@@ -220,9 +221,7 @@ def output(st, c, thrust):
     """The rest of the control block: thrust, U as the paper defines it (U_x, U_y, U_z the
     thrust acceleration NED, U_p, U_q, U_r = M / J), attitude set points, observer estimates."""
     o = S_OUT
-    roll, pitch, yaw = st[K_EUL], st[K_EUL + 1], st[K_EUL + 2]
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
+    cr, sr, cp, sp, cy, sy = st[T_CR], st[T_SR], st[T_CP], st[T_SP], st[T_CY], st[T_SY]
     tm = thrust / c[C_MASS]
     st[o + O_THRUST] = thrust
     st[o + O_U_THRUST] = -tm * (cr * sp * cy + sr * sy)
@@ -288,9 +287,8 @@ def update_pid(st, c, dt, paper):
     rd0, rd1, rd2 = rate_demand(st, c, 0), rate_demand(st, c, 1), rate_demand(st, c, 2)
     ri = K_EUL_RATE
     if not paper:
-        roll, pitch = st[K_EUL], st[K_EUL + 1]
-        rd0, rd1, rd2 = body_rates_from_euler(math.cos(roll), math.sin(roll), math.cos(pitch),
-                                              math.sin(pitch), rd0, rd1, rd2)
+        rd0, rd1, rd2 = body_rates_from_euler(st[T_CR], st[T_SR], st[T_CP], st[T_SP], rd0, rd1,
+                                              rd2)
         ri = K_RATE
     for i in range(3):
         v = g + (P_RATE_YAW if i == 2 else P_RATE_RP)

@@ -102,10 +102,9 @@ def shape_xy(sh, at, target_n, target_e, dt, k, speed_max, accel_max, linear, ff
 
 
 @kernel
-def attitude_filter(f, at, w, target, dt):
+def attitude_filter(f, at, w, target, dt, e):
     """Advance the filter f[at:at+3] = (value, rate, acc), y'' = w^2 (u - y) - 2 w y', towards
-    ``target`` by dt (s); ``w`` (rad/s) is its natural frequency."""
-    e = math.exp(-w * dt)
+    ``target`` by dt (s); ``w`` (rad/s) is its natural frequency and ``e`` = exp(-w dt)."""
     a, b, c, d = e * (1 + w * dt), e * dt, -e * w * w * dt, e * (1 - w * dt)
     err = f[at] - target
     value = target + a * err + b * f[at + 1]
@@ -114,9 +113,9 @@ def attitude_filter(f, at, w, target, dt):
 
 
 @kernel
-def thrust_and_tilt(ax, ay, az, yaw, roll, pitch, mass, tan_tilt_max, cos_tilt_max, min_up):
+def thrust_and_tilt(ax, ay, az, cy, sy, cr, cp, mass, tan_tilt_max, cos_tilt_max, min_up):
     """(thrust N, roll set point, pitch set point rad) for a demanded thrust acceleration
-    (ax, ay, az) NED m/s^2.
+    (ax, ay, az) NED m/s^2, given cos and sin of the heading and cos of the current roll, pitch.
 
     The vertical component has priority: at least ``min_up`` (m/s^2) upward, then the horizontal
     part is cut to the tilt limit. The thrust is divided by cos(roll) cos(pitch) of the *current*
@@ -127,10 +126,9 @@ def thrust_and_tilt(ax, ay, az, yaw, roll, pitch, mass, tan_tilt_max, cos_tilt_m
     horiz_max = -az * tan_tilt_max
     if horiz > horiz_max:
         ax, ay = ax * horiz_max / horiz, ay * horiz_max / horiz
-    cy, sy = math.cos(yaw), math.sin(yaw)
     a_fwd, a_right = cy * ax + sy * ay, -sy * ax + cy * ay
     pitch_d = math.atan2(-a_fwd, -az)
     roll_d = math.atan2(a_right, math.sqrt(a_fwd * a_fwd + az * az))
-    tilt = math.cos(roll) * math.cos(pitch)
+    tilt = cr * cp
     tilt = cos_tilt_max if cos_tilt_max > tilt else tilt
     return mass * -az / tilt, roll_d, pitch_d

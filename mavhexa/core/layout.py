@@ -85,7 +85,8 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("x_new", X_MAX), ("x_tmp", X_MAX), ("k1", X_MAX), ("k2", X_MAX), ("k3", X_MAX),
     ("k4", X_MAX),
     # kin to env: what signals() reports, in one run
-    ("kin", 19 + MOTORS_MAX),  # pos 3, vel 3, quat 4, euler 3, rate_frd 3, euler_rate 3, omega
+    # pos 3, vel 3, quat 4, euler 3, rate_frd 3, euler_rate 3, omega, then the attitude's trig
+    ("kin", 19 + MOTORS_MAX + 7),
     ("shapers", 12),  # x, y, z, yaw: (value, rate, acc)
     ("control", O_SIZE),
     ("mix", MIX_OUT),  # omega commands (MOTORS_MAX), achieved wrench 4, scales 3
@@ -103,6 +104,8 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("mixer scratch", MIX_SCRATCH))
 K_POS, K_VEL, K_QUAT, K_EUL, K_RATE, K_EUL_RATE, K_OMEGA = (S_KIN + i
                                                            for i in (0, 3, 6, 10, 13, 16, 19))
+K_TRIG = K_OMEGA + MOTORS_MAX  # cos, sin of roll; cos, sin, tan of pitch; cos, sin of yaw
+T_CR, T_SR, T_CP, T_SP, T_TP, T_CY, T_SY = (K_TRIG + i for i in range(7))
 F_GROUND, F_ARMED, F_TIME, F_NAN, F_SATURATED = (S_FLAGS + i for i in range(5))
 OBS_LIN, OBS_ANG = S_OBS, S_OBS + 7
 SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks

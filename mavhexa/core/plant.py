@@ -35,7 +35,8 @@ from mavhexa.core.layout import (C_B, C_DAMP_J, C_GRAV, C_INV_M, C_INV_TAU, C_J,
                                  C_KR, C_KT, C_MODEL, C_N, C_NX, C_PITCH_K, C_RK2, C_ROLL_K,
                                  C_SPIN, C_W_HI, C_W_LO, C_YAW_K, F_GROUND, K_EUL, K_EUL_RATE,
                                  K_OMEGA, K_POS, K_QUAT, K_RATE, S_CLIP, S_CMD, S_ENV, S_K1, S_K2,
-                                 S_K3, S_K4, S_X, S_XN, S_XT, Model)
+                                 S_K3, S_K4, S_X, S_XN, S_XT, T_CP, T_CR, T_CY, T_SP,
+                                 T_SR, T_SY, T_TP, Model)
 
 RATE_MAX_RAD_S = 100.0  # rotation rates are bounded here (about 16 rev/s)
 PAPER = float(Model.PAPER)
@@ -245,7 +246,8 @@ def step(st, c, dt):
 
 @kernel
 def kinematics(st, c):
-    """The plant state in named form, into the kin block (both models alike)."""
+    """The plant state in named form, into the kin block (both models alike), with the trig of
+    the attitude that the controller uses (each computed once per tick)."""
     x = S_X
     for i in range(6):
         st[K_POS + i] = st[x + i]
@@ -257,6 +259,7 @@ def kinematics(st, c):
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
         st[K_RATE], st[K_RATE + 1], st[K_RATE + 2] = body_rates_from_euler(cr, sr, cp, sp, dr, dp, dy)
         st[K_EUL_RATE], st[K_EUL_RATE + 1], st[K_EUL_RATE + 2] = dr, dp, dy
+        tp = math.tan(pitch)
         omega = x + 12
     else:
         w, qx, qy, qz = st[x + 6], st[x + 7], st[x + 8], st[x + 9]
@@ -272,9 +275,13 @@ def kinematics(st, c):
         st[K_EUL_RATE] = p + (sr * q + cr * r) * tp
         st[K_EUL_RATE + 1] = cr * q - sr * r
         st[K_EUL_RATE + 2] = (sr * q + cr * r) / cp
+        sp = math.sin(pitch)
+        yaw = st[K_EUL + 2]
         omega = x + 13
     for i in range(int(c[C_N])):
         st[K_OMEGA + i] = st[omega + i]
+    st[T_CR], st[T_SR], st[T_CP], st[T_SP], st[T_TP] = cr, sr, cp, sp, tp
+    st[T_CY], st[T_SY] = math.cos(yaw), math.sin(yaw)
 
 
 @kernel
