@@ -13,6 +13,7 @@ both modes.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 try:
@@ -58,8 +59,24 @@ def _install_core_locators() -> None:
     caching.CacheImpl._locator_classes[:0] = ours
 
 
+def _start_numba() -> None:
+    """Start numba's CPU target now, with scipy.linalg hidden unless something imported it already:
+    numba probes scipy's BLAS as it starts (0.1-0.2 s, most of a warm start), and the core needs
+    no linear algebra. numba's own np.linalg still finds scipy when imported later."""
+    hide = "scipy.linalg" not in sys.modules
+    if hide:
+        sys.modules["scipy.linalg"] = None  # type: ignore[assignment]  # import -> ImportError
+    try:
+        from numba.core.registry import cpu_target
+        cpu_target.target_context.refresh()
+    finally:
+        if hide and sys.modules.get("scipy.linalg", 0) is None:
+            del sys.modules["scipy.linalg"]
+
+
 if HAVE_NUMBA:
     _install_core_locators()
+    _start_numba()
 
 
 def kernel(fn):
