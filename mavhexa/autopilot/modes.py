@@ -24,6 +24,10 @@ Modes (ArduCopter numbers):
 - ALT_HOLD (2): lean angles and yaw rate as in STABILIZE, the throttle a climb rate (mid-stick
   holds the altitude); the horizontal position is not held (it drifts with the wind).
 - RTL (6): climb to RTL_ALT (if lower), fly home, land, disarm.
+- CIRCLE (7): orbit a centre CIRCLE_RADIUS ahead of where the mode starts, at CIRCLE_RATE
+  (positive clockwise seen from above), nose to the centre, at the altitude it had; the rate is
+  held within the horizontal speed and acceleration limits, and ramps up from rest, as
+  ArduCopter's AC_Circle does.
 - LAND (9): descend where it is (fast above 10 m, LAND_SPEED below), disarm on touchdown.
 - BRAKE (17): stop as hard as the limits allow, then hold.
 - AUTO (3): fly the uploaded mission. The :class:`Navigator` (the mission runner in
@@ -97,8 +101,8 @@ class Mode(IntEnum):
 
 
 SUPPORTED: tuple[Mode, ...] = (Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD, Mode.GUIDED, Mode.LOITER,
-                               Mode.POSHOLD, Mode.RTL, Mode.LAND, Mode.BRAKE, Mode.AUTO,
-                               Mode.GUIDED_NOGPS)
+                               Mode.POSHOLD, Mode.RTL, Mode.CIRCLE, Mode.LAND, Mode.BRAKE,
+                               Mode.AUTO, Mode.GUIDED_NOGPS)
 #: modes that take NAV_TAKEOFF (the command) on the ground
 USER_TAKEOFF = frozenset((Mode.GUIDED, Mode.LOITER, Mode.ALT_HOLD, Mode.POSHOLD))
 #: modes that allow arming: AUTO too, as ArduCopter with AUTO_OPTIONS bit 0 (MISSION_START flies)
@@ -133,6 +137,9 @@ class NavParams(Params):
                              doc="guided targets farther than this from home are refused")
     stick_timeout_s: float = spec(3.0, 0.1, 120.0, unit="s",
                                   doc="sticks and RC overrides lapse after this long without a repeat")
+    circle_radius_m: float = spec(10.0, 0.0, 2000.0, unit="m", doc="CIRCLE's radius")
+    circle_rate_rad_s: float = spec(math.radians(20.0), -math.radians(90.0), math.radians(90.0),
+                                    unit="rad/s", doc="CIRCLE's turn rate, positive clockwise")
     guid_options: int = spec(0, 0, 0xFFFF, doc="GUIDED options; bit 3 (8): SET_ATTITUDE_TARGET's "
                                               "thrust is a thrust, not a climb rate")
     wp_yaw_behavior: int = spec(YAW_TARGET_NOT_RTL, 0, 3,
@@ -250,6 +257,8 @@ class ModeMachine:
         self._idle_s = 0.0     # time armed and idle on the ground
         self._vel_until_s = 0.0
         self._attitude_rates: tuple[float, float] | None = None  # SET_ATTITUDE_TARGET rates only
+        self._circle_centre = (0.0, 0.0)  # CIRCLE: centre (NED, m), angle (rad) and rate (rad/s)
+        self._circle_angle = self._circle_rate = 0.0
         self._sticks = (0.0, 0.0, 0.0, 0.0)
         self._sticks_until_s = -1.0
         self._pos: Vec3 = home_ned_m
@@ -581,6 +590,11 @@ class ModeMachine:
             self.auto.enter(self)
         elif mode == Mode.GUIDED_NOGPS:
             self._level_off()
+        elif mode == Mode.CIRCLE:
+            r = self.nav.circle_radius_m
+            self._circle_centre = (pos[0] + r * math.cos(yaw), pos[1] + r * math.sin(yaw))
+            self._circle_angle = wrap_pi(yaw + math.pi) if r > 0.0 else yaw  # where it is on it
+            self._circle_rate = 0.0
 
     def rtl_alt_m(self) -> float:
         """RTL_ALT, kept below the fence ceiling (:attr:`rtl_ceiling_m`, set by the autopilot)."""
@@ -607,6 +621,9 @@ class ModeMachine:
                 t.stop_carrots()
         elif mode in STICK_MODES:
             self._fly_sticks(dt_s)
+        elif mode == Mode.CIRCLE:
+            if self.flying:
+                self._fly_circle(dt_s)
         elif mode == Mode.LAND:
             if self.flying:
                 self._descend()
@@ -689,6 +706,25 @@ class ModeMachine:
         if throttle <= 0.5:
             return 2.0 * throttle * hover
         return hover + (throttle - 0.5) * 2.0 * (1.0 - hover)
+
+    def _fly_circle(self, dt_s: float) -> None:
+        """Move the target along the circle; the nose to the centre (radius 0: turn in place)."""
+        g, t = self.config.guidance, self.target
+        (cn, ce), r = self._circle_centre, self.nav.circle_radius_m
+        want = self.nav.circle_rate_rad_s
+        if r > 0.0:  # within the speed limit, the centripetal acceleration, and ramped up
+            limit = min(g.speed_xy_max_m_s / r, math.sqrt(g.accel_xy_max_m_s2 / r))
+            want = min(max(want, -limit), limit)
+            step = g.accel_xy_max_m_s2 / r * dt_s
+        else:
+            step = g.yaw_accel_max_rad_s2 * dt_s
+        self._circle_rate += min(max(want - self._circle_rate, -step), step)
+        self._circle_angle = wrap_pi(self._circle_angle + self._circle_rate * dt_s)
+        a, w = self._circle_angle, self._circle_rate
+        t.pos[0], t.pos[1] = cn + r * math.cos(a), ce + r * math.sin(a)
+        t.vel[0], t.vel[1] = -r * w * math.sin(a), r * w * math.cos(a)
+        t.carrot[0] = t.carrot[1] = False
+        t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(a + math.pi) if r > 0.0 else wrap_pi(a), w, False
 
     def _fly_rtl(self) -> None:
         t, home = self.target, self.home_ned_m

@@ -216,6 +216,8 @@ def _definitions() -> tuple[ParamDef, ...]:
           define("RC_OVERRIDE_TIME", s + "nav.stick_timeout_s"),
           define("WP_YAW_BEHAVIOR", s + "nav.wp_yaw_behavior"),
           define("GUID_OPTIONS", s + "nav.guid_options"),
+          define("CIRCLE_RADIUS", s + "nav.circle_radius_m", 100.0, "cm"),
+          define("CIRCLE_RATE", s + "nav.circle_rate_rad_s", DEG, "deg/s"),
           define("FS_GCS_ENABLE", s + "failsafe.gcs_enable"),
           define("FS_GCS_TIMEOUT", s + "failsafe.gcs_timeout_s"),
           define("SYSID_MYGCS", s + "failsafe.gcs_sysid"),

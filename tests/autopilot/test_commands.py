@@ -55,8 +55,8 @@ def test_prearm_refusal_and_force(gcs):
 
 
 def test_modes_unknown_repeated_and_set_mode_message(gcs):
-    ack = gcs.command(MODE, 1, Mode.CIRCLE)
-    assert ack.result == D and "Mode CIRCLE not supported" in gcs.texts()
+    ack = gcs.command(MODE, 1, 13)  # SPORT
+    assert ack.result == D and "Mode 13 not supported" in gcs.texts()
     assert gcs.command(MODE, 1, 99).result == D
     assert gcs.command(MODE, 0, Mode.GUIDED).result == D  # base mode without CUSTOM_MODE_ENABLED
     for _ in range(3):

@@ -174,3 +174,33 @@ def test_alt_hold_sticks_lean_and_the_throttle_holds_altitude(gcs):
     assert pitch == pytest.approx(0.4 * gcs.ap.tree.config.guidance.tilt_max_rad, abs=0.02)
     assert gcs.ap.signals().kin.vel_ned_m_s[0] < -1.0
     assert -gcs.ap.position_ned_m()[2] == pytest.approx(h, abs=0.5)
+
+
+def test_circle_orbits_a_centre_ahead_nose_in_at_circle_rate(gcs):
+    gcs.guided_takeoff(8.0)
+    here, yaw0 = gcs.ap.position_ned_m(), gcs.ap.yaw_rad()
+    centre = (here[0] + 10.0 * math.cos(yaw0), here[1] + 10.0 * math.sin(yaw0))
+    assert gcs.command(MODE, 1, Mode.CIRCLE).result == 0
+    gcs.run(20.0)
+    bearings = []
+    for _ in range(20):
+        gcs.run(0.5)
+        n, e, d = gcs.ap.position_ned_m()
+        assert math.hypot(n - centre[0], e - centre[1]) == pytest.approx(10.0, abs=0.3)
+        assert d == pytest.approx(here[2], abs=0.2)
+        to_centre = math.atan2(centre[1] - e, centre[0] - n)
+        assert abs(math.remainder(gcs.ap.yaw_rad() - to_centre, 2 * math.pi)) < math.radians(3)
+        bearings.append(math.atan2(e - centre[1], n - centre[0]))
+    turned = sum(math.remainder(b - a, 2 * math.pi) for a, b in zip(bearings, bearings[1:]))
+    assert turned / 9.5 == pytest.approx(math.radians(20.0), rel=0.03)  # CIRCLE_RATE, clockwise
+
+
+def test_circle_rate_is_held_within_the_speed_limit(gcs):
+    gcs.set_params(CIRCLE_RADIUS=2000.0, CIRCLE_RATE=90.0)  # 20 m at 90°/s would be 31 m/s
+    gcs.guided_takeoff(8.0)
+    gcs.command(MODE, 1, Mode.CIRCLE)
+    gcs.run(30.0)
+    speed = math.hypot(*gcs.ap.signals().kin.vel_ned_m_s[:2])
+    limit = gcs.ap.tree.config.guidance
+    assert speed <= min(limit.speed_xy_max_m_s, math.sqrt(limit.accel_xy_max_m_s2 * 20.0)) * 1.05
+    assert speed > 0.8 * min(limit.speed_xy_max_m_s, math.sqrt(limit.accel_xy_max_m_s2 * 20.0))

@@ -117,3 +117,36 @@ def test_mavsdk_offboard_velocity_from_the_ground(vehicle):
             await first(tel.subscribe_armed(), lambda armed: not armed, 60)
 
     asyncio.run(main())
+
+
+def test_mavsdk_offboard_attitude_from_the_ground(vehicle):
+    """MAVSDK's offboard_attitude: arm, start offboard (GUIDED) on the ground, climb on thrust 0.6
+    (ArduCopter reads it as a climb rate), then roll 20° right."""
+    from mavsdk.asyncio.plugins.offboard import Attitude
+
+    async def hold(offboard, attitude, seconds):
+        for _ in range(int(seconds / 0.05)):
+            await offboard.set_attitude(attitude)
+            await asyncio.sleep(0.05 / SPEEDUP)
+
+    async def main():
+        async with connected(vehicle) as (tel, action, offboard):
+            await first(tel.subscribe_health(), lambda h: h.is_armable and h.is_home_position_ok, 15)
+            await action.arm()
+            await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))
+            await offboard.start()
+            for _ in range(int(60 * timeout(1))):
+                await hold(offboard, Attitude(0.0, 0.0, 0.0, 0.8), 0.05)
+                if (await tel.position()).relative_altitude_m > 3.0:
+                    break
+            else:
+                raise AssertionError("a thrust above 0.5 never lifted off")
+            await hold(offboard, Attitude(20.0, 0.0, 0.0, 0.5), 2.0)
+            att = await tel.attitude_euler()
+            assert abs(att.roll_deg - 20.0) < 2.0 and abs(att.pitch_deg) < 2.0
+            assert (await tel.position()).relative_altitude_m > 2.5
+            await offboard.stop()
+            await action.land()
+            await first(tel.subscribe_armed(), lambda armed: not armed, 60)
+
+    asyncio.run(main())
