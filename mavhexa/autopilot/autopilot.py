@@ -573,23 +573,15 @@ class Autopilot:
             self.notify(mavlink.MAV_SEVERITY_WARNING, "Set point ignored: not in GUIDED")
             return []
         kin = self.vehicle.kin
-        try:
+
+        def parse():
             if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
                 req = local_request(msg, kin.pos_ned_m, kin.euler_rad[2], self.home_ned_m)
             else:
                 req = global_request(msg, kin.euler_rad[2], self.origin, self.home, kin.pos_ned_m)
             check_distance(req, self.home_ned_m, self.tree.settings.nav.max_dist_m)
-        except MaskUnsupported as exc:
-            self.counters["setpoints_refused"] += 1
-            self.modes.hold_here()
-            self.notify(mavlink.MAV_SEVERITY_WARNING, f"{exc}; holding")
-            return []
-        except SetpointRefused as exc:
-            self.counters["setpoints_refused"] += 1
-            self.notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
-            return []
-        self.modes.guided(req)
-        return []
+            return req
+        return self._take_target(parse, self.modes.guided)
 
     def _on_attitude_target(self, msg: Any, peer: Any) -> list[Out]:
         if self.modes.mode not in ATTITUDE_MODES:
@@ -598,8 +590,15 @@ class Autopilot:
                         "Attitude target ignored: not in GUIDED or GUIDED_NOGPS")
             return []
         g, nav = self.tree.config.guidance, self.tree.settings.nav
+        return self._take_target(
+            lambda: attitude_request(msg, g.speed_up_max_m_s, g.speed_down_max_m_s, nav.guid_options),
+            self.modes.guided_attitude)
+
+    def _take_target(self, parse: Callable[[], Any], apply: Callable[[Any], Any]) -> list[Out]:
+        """Hand on the target ``parse`` reads; a refusal is counted and said, and one the vehicle
+        cannot follow (MaskUnsupported) also makes it hold."""
         try:
-            req = attitude_request(msg, g.speed_up_max_m_s, g.speed_down_max_m_s, nav.guid_options)
+            req = parse()
         except MaskUnsupported as exc:
             self.counters["setpoints_refused"] += 1
             self.modes.hold_here()
@@ -609,7 +608,7 @@ class Autopilot:
             self.counters["setpoints_refused"] += 1
             self.notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return []
-        self.modes.guided_attitude(req)
+        apply(req)
         return []
 
     def _on_param_request_list(self, msg: Any, peer: Any) -> list[Out]:

@@ -170,6 +170,19 @@ class Target:
         if self.yaw_carrot:
             self.yaw_carrot, self.yaw_rate = False, 0.0
 
+    def set_heading(self, yaw_rad: float | None, yaw_rate_rad_s: float | None,
+                    current_yaw_rad: float) -> bool:
+        """A heading (rad, its rate as feed-forward), or a yaw rate (rad/s) alone: a carrot from
+        the current heading; neither keeps the target. True when a rate alone drives it."""
+        if yaw_rad is not None:
+            self.yaw, self.yaw_rate, self.yaw_carrot = wrap_pi(yaw_rad), yaw_rate_rad_s or 0.0, False
+        elif yaw_rate_rad_s is not None:
+            if not self.yaw_carrot:
+                self.yaw = current_yaw_rad
+            self.yaw_rate, self.yaw_carrot = yaw_rate_rad_s, True
+            return True
+        return False
+
     def advance(self, dt_s: float, pos_ned_m: Vec3, yaw_rad: float) -> None:
         """Move the carrots by their velocities, keeping them on the leash."""
         for i in range(3):
@@ -379,12 +392,7 @@ class ModeMachine:
             self.roi_ned_m, self.face_target = None, False  # an explicit heading ends both
         elif req.pos_ned_m[0] is not None or req.pos_ned_m[1] is not None:
             self.face_target = True
-        if req.yaw_rad is not None:
-            t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(req.yaw_rad), req.yaw_rate_rad_s or 0.0, False
-        elif req.yaw_rate_rad_s is not None:
-            if not t.yaw_carrot:
-                t.yaw = self._yaw
-            t.yaw_rate, t.yaw_carrot = req.yaw_rate_rad_s, True
+        if t.set_heading(req.yaw_rad, req.yaw_rate_rad_s, self._yaw):
             self._vel_until_s = self._now_s + VEL_TIMEOUT_S
         climb = req.vel_ned_m_s[2] is not None and req.vel_ned_m_s[2] < -CLIMB_LIFTS_M_S
         if self.armed and not self.flying and (t.pos[2] < -NEAR_GROUND_M or climb):
@@ -410,12 +418,7 @@ class ModeMachine:
             t.vel[2], t.carrot[2] = -(req.climb_m_s or 0.0), True
         else:
             t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
-        if req.yaw_rad is not None:
-            t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(req.yaw_rad), req.yaw_rate_rad_s or 0.0, False
-        elif req.yaw_rate_rad_s is not None:
-            if not t.yaw_carrot:
-                t.yaw = self._yaw
-            t.yaw_rate, t.yaw_carrot = req.yaw_rate_rad_s, True
+        t.set_heading(req.yaw_rad, req.yaw_rate_rad_s, self._yaw)
         self.roi_ned_m, self.face_target, self.takeoff_active = None, False, False
         self._vel_until_s = self._now_s + VEL_TIMEOUT_S
         lifts = (req.climb_m_s or 0.0) > CLIMB_LIFTS_M_S or (req.thrust or 0.0) > 0.0

@@ -93,60 +93,57 @@ def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
     asyncio.run(main())
 
 
+async def offboard_lift_off(tel, action, offboard, send, rest, climb, alt_m: float) -> None:
+    """Arm on the ground, start offboard (GUIDED for ArduPilot) with ``rest`` sent, then send
+    ``climb`` until the vehicle is ``alt_m`` up: MAVSDK's offboard examples expect to fly."""
+    await first(tel.subscribe_health(), lambda h: h.is_armable and h.is_home_position_ok, 15)
+    await action.arm()
+    await send(rest)
+    await offboard.start()
+    for _ in range(int(60 * timeout(1))):
+        await send(climb)
+        if (await tel.position()).relative_altitude_m > alt_m:
+            return
+        await asyncio.sleep(0.05 / SPEEDUP)
+    raise AssertionError("it never lifted off")
+
+
+async def offboard_land(tel, action, offboard) -> None:
+    assert await tel.armed()
+    await offboard.stop()
+    await action.land()
+    await first(tel.subscribe_armed(), lambda armed: not armed, 60)
+
+
 def test_mavsdk_offboard_velocity_from_the_ground(vehicle):
     """MAVSDK's offboard_velocity_ned: arm, start offboard on the ground, climb by velocity."""
     from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
 
     async def main():
         async with connected(vehicle) as (tel, action, offboard):
-            await first(tel.subscribe_health(), lambda h: h.is_armable and h.is_home_position_ok, 15)
-            await action.arm()
-            await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
-            await offboard.start()
-            for _ in range(int(60 * timeout(1))):
-                await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -2.0, 0.0))
-                pos = await tel.position()
-                if pos.relative_altitude_m > 4.0:
-                    break
-                await asyncio.sleep(0.05)
-            else:
-                raise AssertionError("a climb by velocity never lifted off")
-            assert await tel.armed()
-            await offboard.stop()
-            await action.land()
-            await first(tel.subscribe_armed(), lambda armed: not armed, 60)
+            await offboard_lift_off(tel, action, offboard, offboard.set_velocity_ned,
+                                    VelocityNedYaw(0.0, 0.0, 0.0, 0.0),
+                                    VelocityNedYaw(0.0, 0.0, -2.0, 0.0), 4.0)
+            await offboard_land(tel, action, offboard)
 
     asyncio.run(main())
 
 
 def test_mavsdk_offboard_attitude_from_the_ground(vehicle):
-    """MAVSDK's offboard_attitude: arm, start offboard (GUIDED) on the ground, climb on thrust 0.6
-    (ArduCopter reads it as a climb rate), then roll 20° right."""
+    """MAVSDK's offboard_attitude: arm, start offboard (GUIDED) on the ground, climb on thrust 0.8
+    (ArduCopter reads it as a climb rate), then roll 20° right at thrust 0.5 (hold altitude)."""
     from mavsdk.asyncio.plugins.offboard import Attitude
-
-    async def hold(offboard, attitude, seconds):
-        for _ in range(int(seconds / 0.05)):
-            await offboard.set_attitude(attitude)
-            await asyncio.sleep(0.05 / SPEEDUP)
 
     async def main():
         async with connected(vehicle) as (tel, action, offboard):
-            await first(tel.subscribe_health(), lambda h: h.is_armable and h.is_home_position_ok, 15)
-            await action.arm()
-            await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))
-            await offboard.start()
-            for _ in range(int(60 * timeout(1))):
-                await hold(offboard, Attitude(0.0, 0.0, 0.0, 0.8), 0.05)
-                if (await tel.position()).relative_altitude_m > 3.0:
-                    break
-            else:
-                raise AssertionError("a thrust above 0.5 never lifted off")
-            await hold(offboard, Attitude(20.0, 0.0, 0.0, 0.5), 2.0)
+            await offboard_lift_off(tel, action, offboard, offboard.set_attitude,
+                                    Attitude(0.0, 0.0, 0.0, 0.0), Attitude(0.0, 0.0, 0.0, 0.8), 3.0)
+            for _ in range(40):
+                await offboard.set_attitude(Attitude(20.0, 0.0, 0.0, 0.5))
+                await asyncio.sleep(0.05 / SPEEDUP)
             att = await tel.attitude_euler()
             assert abs(att.roll_deg - 20.0) < 2.0 and abs(att.pitch_deg) < 2.0
             assert (await tel.position()).relative_altitude_m > 2.5
-            await offboard.stop()
-            await action.land()
-            await first(tel.subscribe_armed(), lambda armed: not armed, 60)
+            await offboard_land(tel, action, offboard)
 
     asyncio.run(main())
