@@ -157,14 +157,15 @@ class Runtime:
                 else:
                     behind = math.inf
                 batch_end = now + BATCH_WALL_S
+                queued = True  # datagrams may have come in while the event loop ran
                 while behind > 0 and n < end_tick and not self.paused:
-                    due = t0 + n * period
                     if period > 0.0:
-                        err = now - due
+                        err = now - (t0 + n * period)
                         stats.tick_errors_s.append(err)
                         if err > period + TIMER_RESOLUTION_S:
                             stats.late_ticks += 1
-                    self._pump()
+                    if queued:  # none arrive during a batch: empty inboxes stay empty until it ends
+                        queued = self._pump()
                     self._tick()
                     if self.on_tick:
                         self._run_hooks()
@@ -251,8 +252,9 @@ class Runtime:
         self.ap.connect(peer, trusted=trusted)
         return codec
 
-    def _pump(self) -> None:
-        """Handle up to INPUT_PER_TICK queued datagrams, taking the links in turn."""
+    def _pump(self) -> bool:
+        """Handle up to INPUT_PER_TICK queued datagrams, taking the links in turn; whether any
+        are still queued."""
         links, budget = self.links, INPUT_PER_TICK
         idle = 0
         while budget > 0 and idle < len(links):
@@ -268,6 +270,7 @@ class Runtime:
                 self._datagram(i, link, data, addr)
             except Exception as exc:  # noqa: BLE001 - no datagram may stop the loop
                 self.ap.fault("receiving a datagram", exc)
+        return budget == 0 and any(link.inbox for link in links)
 
     def _datagram(self, i: int, link: UdpLink, data: bytes, addr: tuple[str, int]) -> None:
         """Decode one datagram and handle its frames. A sender becomes a peer on its first

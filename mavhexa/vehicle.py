@@ -135,6 +135,7 @@ class Signals:
 
 _RUN0, _RUN1 = L.SIGNALS_RUN
 _RUN = struct.Struct(f"{_RUN1 - _RUN0}d")  # the signals run, unpacked to floats in one go
+_KIN_RUN = struct.Struct(f"{L.K_OMEGA + L.MOTORS_MAX - _RUN0}d")  # its start: the named state
 
 
 def _part(s: tuple[float, ...], start: int, n: int, step: int = 1) -> tuple[float, ...]:
@@ -183,7 +184,7 @@ class Vehicle:
     def kin(self) -> Kinematics:
         """The plant state in named form, after the latest step."""
         if self._kin is None:
-            self._kin = _kin_record(_RUN.unpack_from(self.st, 8 * _RUN0), len(self.motors))
+            self._kin = _kin_record(_KIN_RUN.unpack_from(self.st, 8 * _RUN0), len(self.motors))
         return self._kin
 
     def update_kinematics(self) -> None:

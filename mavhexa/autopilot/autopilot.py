@@ -22,6 +22,7 @@ STATUSTEXT, and the vehicle flies on. Every STATUSTEXT a message triggers passes
 from __future__ import annotations
 
 import math
+import struct
 import traceback
 from collections import Counter
 from collections.abc import Callable
@@ -132,6 +133,7 @@ class Autopilot:
         self._accel_ned_m_s2 = (0.0, 0.0, 0.0)
         self._sig = self.vehicle.signals()
         self._last_setpoint: Setpoint | None = None
+        self._last_bits = b""  # _last_setpoint's block, packed (_setpoint_to_fly)
         self._published = (self.modes.mode, self.modes.armed)
         self._every = max(1, round(tree.config.sim.rate_hz / GUIDANCE_HZ))
         self._phase = -1  # the first tick runs the slow loop
@@ -190,8 +192,11 @@ class Autopilot:
             self._guarded("in the slow loop", self._guide, dt_s * self._every)
         self.vehicle.step(dt_s, self._last_setpoint, self.env)
         self.time_s += dt_s
-        out = (self._guarded("sending parameters", self.params.drain) or []) + \
-            (self._guarded("in the mission protocol", self.missions.poll) or [])
+        out: list[Out] = []
+        if self.params.sending:
+            out += self._guarded("sending parameters", self.params.drain) or []
+        if not self.missions.idle:
+            out += self._guarded("in the mission protocol", self.missions.poll) or []
         due = self.telemetry.due(self.time_s)
         if due:
             self._sig = self.vehicle.signals()
@@ -231,15 +236,13 @@ class Autopilot:
         """The slow loop: modes -> the next set point (NaN-guarded), battery, failsafes."""
         vehicle = self.vehicle  # kin and on_ground: cheaper than a whole signals() record
         kin = vehicle.kin
-        if self._vel_prev is not None:  # the acceleration over the last slow step
-            self._accel_ned_m_s2 = tuple((v - p) / dt_s for v, p in zip(kin.vel_ned_m_s, self._vel_prev))
-        self._vel_prev = kin.vel_ned_m_s
-        sp = self.modes.step(dt_s, self.time_s, kin.pos_ned_m, kin.vel_ned_m_s, kin.euler_rad[2],
-                             vehicle.on_ground)
-        if sp is not None and not _finite_setpoint(sp):  # NaN guard: never hand it on
-            self.counters["nan_setpoints"] += 1
-            sp = self._last_setpoint
-        self._last_setpoint = sp
+        vel, prev = kin.vel_ned_m_s, self._vel_prev
+        if prev is not None:  # the acceleration over the last slow step
+            self._accel_ned_m_s2 = ((vel[0] - prev[0]) / dt_s, (vel[1] - prev[1]) / dt_s,
+                                    (vel[2] - prev[2]) / dt_s)
+        self._vel_prev = vel
+        self._last_setpoint = self._setpoint_to_fly(self.modes.step(
+            dt_s, self.time_s, kin.pos_ned_m, kin.vel_ned_m_s, kin.euler_rad[2], vehicle.on_ground))
         self.battery.step(dt_s, shaft_power_w(kin.omega_rad_s, self._kq))
         self._failsafes()
         state = (self.modes.mode, self.modes.armed)
@@ -248,6 +251,22 @@ class Autopilot:
             self.telemetry.expedite(mavlink.MAVLINK_MSG_ID_HEARTBEAT, self.time_s)
             self.telemetry.expedite(CURRENT_MODE_ID, self.time_s)
 
+    def _setpoint_to_fly(self, sp: Setpoint | None) -> Setpoint | None:
+        """The modes' set point ``sp``, NaN-guarded: a non-finite one is never handed on (the
+        last one stays). One equal bit for bit to the last is the last one, so that the vehicle
+        keeps the block it has loaded instead of loading the same again."""
+        if sp is None:
+            return None
+        block = sp.block()
+        if not all(map(math.isfinite, block)):
+            self.counters["nan_setpoints"] += 1
+            return self._last_setpoint
+        bits = _SETPOINT_BITS.pack(*block)
+        if self._last_setpoint is not None and bits == self._last_bits:
+            return self._last_setpoint
+        self._last_bits = bits
+        return sp
+
     # ------------------------------------------------------------------ state for others
 
     def signals(self):
@@ -255,10 +274,10 @@ class Autopilot:
         return self.vehicle.signals()
 
     def position_ned_m(self) -> tuple[float, float, float]:
-        return self.vehicle.signals().kin.pos_ned_m
+        return self.vehicle.kin.pos_ned_m
 
     def yaw_rad(self) -> float:
-        return self.vehicle.signals().kin.euler_rad[2]
+        return self.vehicle.kin.euler_rad[2]
 
     def geodetic(self, pos_ned_m) -> Geo:
         return geodetic_from_ned(pos_ned_m, self.origin)
@@ -290,7 +309,8 @@ class Autopilot:
             health &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
         if fs.battery_level:
             health &= ~mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-        if not fs.healthy(self.time_s):
+        healthy = fs.healthy(self.time_s)
+        if not healthy:
             health &= ~STATE_SENSORS
         if not modes.armed and self.tree.settings.nav.arming_check and self.prearm():
             health &= ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
@@ -305,13 +325,12 @@ class Autopilot:
         return View(self.time_s, self._sig, self.sysid, int(modes.mode), modes.armed,
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
-                    enabled, health, r.omega_max_rad_s,
-                    thrust_n(a, r.omega_max_rad_s, len(a.motors)),
+                    enabled, health, r.omega_max_rad_s, self._thrust_max_n,
                     mission=self.missions.runner.status(),
                     rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
                     rc_us=self.rc.pulses_us(self.time_s),
                     accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat), force),
-                    state_healthy=fs.healthy(self.time_s), rotors=len(a.motors))
+                    state_healthy=healthy, rotors=len(a.motors))
 
     # ------------------------------------------------------------------ actions (commands use these)
 
@@ -486,7 +505,9 @@ class Autopilot:
         self.modes.config, self.modes.nav = tree.config, s.nav
         self.failsafe.params, self.failsafe.battery_params = s.failsafe, s.battery
         self.battery.params = s.battery
-        self._kq = tree.config.airframe.kq_nm_per_rad2_s2
+        a = tree.config.airframe
+        self._kq = a.kq_nm_per_rad2_s2
+        self._thrust_max_n = thrust_n(a, tree.config.rotor.omega_max_rad_s, len(a.motors))
         if old is None or s.faults != old.settings.faults:
             mask, rotors = s.faults.engine_fail_mask, len(tree.config.airframe.motors)
             self.vehicle.fail_rotors([i for i in range(rotors) if mask >> i & 1],  # bits beyond: none
@@ -698,8 +719,8 @@ class Autopilot:
             0, msg.get_srcSystem(), msg.get_srcComponent(), list(payload)))]
 
 
-def _finite_setpoint(sp: Setpoint) -> bool:
-    return all(math.isfinite(v) for v in sp.block())
+#: a set point's core block as bytes: equal bytes fly the same (equal floats may not: -0.0 == 0.0)
+_SETPOINT_BITS = struct.Struct(f"{len(Setpoint((0.0, 0.0, 0.0)).block())}d")
 
 
 _HANDLERS: dict[str, Callable[[Autopilot, Any, Any], list[Out]]] = {

@@ -8,6 +8,7 @@ BATTERY_STATUS, SYS_STATUS and the battery failsafe.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from mavhexa.params import Params, spec
 
@@ -32,9 +33,8 @@ class BatteryParams(Params):
     crit_action: int = spec(1, 0, 4, doc="as low_action")
 
 
-@dataclass(frozen=True, slots=True)
-class BatteryState:
-    """The pack now."""
+class BatteryState(NamedTuple):
+    """The pack now (a named tuple: immutable, and cheap to build at every slow-loop step)."""
 
     voltage_v: float
     current_a: float

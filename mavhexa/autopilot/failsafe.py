@@ -92,11 +92,12 @@ class Failsafe:
               gcs_last_s: float | None, battery: BatteryState, nan_rejects: int,
               signals: Callable[[], Signals] | None = None) -> list[Request]:
         """The failsafes that start now (``alt_m`` above home, ``gcs_last_s`` None: no GCS yet;
-        ``signals``: the vehicle's, read every TRACK_PERIOD_S for the control checks)."""
+        ``signals``: the vehicle's, read every TRACK_PERIOD_S for the control checks while
+        flying)."""
         out: list[Request] = []
         if signals is not None and now_s - self._track_at_s >= TRACK_PERIOD_S:
             self._track_at_s = now_s
-            out.extend(self._control(now_s, armed and flying, signals()))
+            out.extend(self._control(now_s, armed and flying, signals))
         p = self.params
         if nan_rejects != self._nan_rejects:
             self._nan_rejects, self._nan_at_s = nan_rejects, now_s
@@ -118,12 +119,13 @@ class Failsafe:
         out.extend(self._battery(now_s, battery))
         return out
 
-    def _control(self, now_s: float, flying: bool, sig: Signals) -> list[Request]:
+    def _control(self, now_s: float, flying: bool, signals: Callable[[], Signals]) -> list[Request]:
         """Loss of control (off the shaped reference) and crashes (off it, on the ground)."""
-        if not flying:  # nothing to hold: start afresh, quietly
+        if not flying:  # nothing to hold: start afresh, quietly (no Signals record to build)
             self.track_lost = self.crashed = False
             self._off_since_s = self._down_since_s = None
             return []
+        sig = signals()
         err = reference_error_m(sig)
         off = err > TRACK_LOST_M
         down = off and bool(sig.on_ground)

@@ -290,13 +290,19 @@ class Missions:
     def uploading(self) -> bool:
         return self._upload is not None
 
+    @property
+    def idle(self) -> bool:
+        """Nothing for :meth:`poll` to do: no news from the runner, no upload under way."""
+        return self._upload is None and not self.runner.has_news
+
     def handle(self, msg: Any, peer: Any) -> list[Out]:
         """One mission-protocol message from ``peer``; the replies (and the runner's news)."""
         return self._handlers[msg.get_type()](msg, peer) + self.runner.drain()
 
     def poll(self) -> list[Out]:
-        """Per tick, before the telemetry: the runner's news (so MISSION_ITEM_REACHED of a LAND
-        comes before the disarmed HEARTBEAT), then an item asked for again or the upload given up."""
+        """Per tick unless :attr:`idle`, before the telemetry: the runner's news (so
+        MISSION_ITEM_REACHED of a LAND comes before the disarmed HEARTBEAT), then an item asked
+        for again or the upload given up."""
         news = self.runner.drain()
         up, now = self._upload, self.host.time_s
         if up is None:
@@ -479,6 +485,11 @@ class MissionRunner:
         self._news: list[Any] = []  # MISSION_ITEM_REACHED, MISSION_CURRENT for every peer
 
     # ------------------------------------------------------------------ state
+
+    @property
+    def has_news(self) -> bool:
+        """Broadcasts are queued for :meth:`drain`."""
+        return bool(self._news)
 
     def drain(self) -> list[Out]:
         """The queued broadcasts, as (None, message): for every peer."""

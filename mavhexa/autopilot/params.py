@@ -392,6 +392,11 @@ class ParamService:
         """Queue every parameter for ``peer`` (sent PARAMS_PER_TICK at a time by :meth:`drain`)."""
         self._queues[peer] = deque(range(len(self.registry)))
 
+    @property
+    def sending(self) -> bool:
+        """Parameters are queued for :meth:`drain` to send."""
+        return bool(self._queues)
+
     def drain(self) -> list[Out]:
         out: list[Out] = []
         if not self._queues:

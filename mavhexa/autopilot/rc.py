@@ -46,5 +46,7 @@ class RcInput:
 
     def pulses_us(self, now_s: float) -> tuple[int, ...]:
         """Every channel's pulse now (us)."""
+        if self._override.count(None) == CHANNELS:  # no override held: every channel rests
+            return REST_US
         return tuple(o if o is not None and now_s <= t else rest
                      for o, t, rest in zip(self._override, self._until_s, REST_US))

@@ -34,6 +34,7 @@ class RejectLog:
 
     def __init__(self) -> None:
         self.totals = dict.fromkeys(GROUPS, 0)
+        self._groups = [0, 0, 0]  # the totals summed by group, for SYS_STATUS
         self._pending: dict[str, int] = {}
         self._reported_s = -math.inf
 
@@ -45,6 +46,7 @@ class RejectLog:
         """Count ``count`` refusals for ``reason`` (a GROUPS key) at simulation time ``now_s``;
         the report text if one is due."""
         self.totals[reason] += count
+        self._groups[GROUPS[reason]] += count
         self._pending[reason] = self._pending.get(reason, 0) + count
         if now_s - self._reported_s < REPORT_EVERY_S:
             return None
@@ -56,7 +58,6 @@ class RejectLog:
     def sys_status_errors(self, faults: int = 0) -> tuple[int, int, int, int, int]:
         """SYS_STATUS (errors_comm, errors_count1, .._count2, .._count3, .._count4); ``faults``:
         exceptions the vehicle caught (``Autopilot.faults``), carried in errors_count4."""
-        groups = [0, 0, 0]
-        for name, n in self.totals.items():
-            groups[GROUPS[name]] += n
-        return tuple(min(v, UINT16_MAX) for v in (sum(groups), *groups, faults))  # type: ignore[return-value]
+        framing, signing, shed = self._groups
+        totals = (framing + signing + shed, framing, signing, shed, faults)
+        return tuple(min(v, UINT16_MAX) for v in totals)  # type: ignore[return-value]

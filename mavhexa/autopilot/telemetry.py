@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from pymavlink.dialects.v20 import development
@@ -84,9 +84,9 @@ class MissionStatus:
     mode: int = MISSION_MODE_SUSPENDED
 
 
-@dataclass(frozen=True, slots=True)
-class View:
-    """What the encoders read: one consistent snapshot, built when something is due."""
+class View(NamedTuple):
+    """What the encoders read: one consistent snapshot, built when something is due (a named
+    tuple: immutable, and about four times cheaper to build than a frozen dataclass)."""
 
     time_s: float
     sig: Signals
@@ -477,7 +477,13 @@ class Telemetry:
     def __init__(self, streams: Sequence[Stream] = STREAMS) -> None:
         self.streams = {s.msg_id: s for s in streams}
         self._peers: dict[Any, dict[int, _Entry]] = {}
-        self._soonest: dict[Any, float] = {}
+        self._soonest: dict[Any, float] = {}  # per peer: when its next message is due
+        self._next_s = math.inf  # at most the soonest of them: before it, ``due`` has nothing to do
+
+    def _soon(self, peer: Any, at_s: float) -> None:
+        """Something for ``peer`` may be due at ``at_s``."""
+        self._soonest[peer] = min(self._soonest[peer], at_s)
+        self._next_s = min(self._next_s, at_s)
 
     def add_peer(self, peer: Any, now_s: float) -> None:
         if peer in self._peers:
@@ -485,6 +491,7 @@ class Telemetry:
         self._peers[peer] = {s.msg_id: _Entry(1.0 / s.rate_hz if s.rate_hz > 0 else 0.0, now_s)
                              for s in self.streams.values()}
         self._soonest[peer] = now_s
+        self._next_s = min(self._next_s, now_s)
 
     def remove_peer(self, peer: Any) -> None:
         self._peers.pop(peer, None)
@@ -508,7 +515,7 @@ class Telemetry:
             e.interval_s, e.explicit = (max(interval_s, 1.0 / RATE_MAX_HZ) if interval_s > 0.0
                                         else 0.0), True
         e.next_s = now_s
-        self._soonest[peer] = min(self._soonest[peer], now_s)
+        self._soon(peer, now_s)
         return True
 
     def expedite(self, msg_id: int, now_s: float) -> None:
@@ -517,7 +524,7 @@ class Telemetry:
             e = entries.get(msg_id)
             if e is not None and e.interval_s > 0.0:
                 e.next_s = now_s
-                self._soonest[peer] = min(self._soonest[peer], now_s)
+                self._soon(peer, now_s)
 
     def restart(self, now_s: float) -> None:
         """Time went back (a reset): everything is due from ``now_s`` again, rates kept."""
@@ -525,6 +532,7 @@ class Telemetry:
             for e in entries.values():
                 e.next_s = now_s
             self._soonest[peer] = now_s
+        self._next_s = now_s
 
     def interval_s(self, peer: Any, msg_id: int) -> float | None:
         entries = self._peers.get(peer)
@@ -544,11 +552,14 @@ class Telemetry:
                 continue
             e.interval_s, e.next_s = interval, now_s
         self._soonest[peer] = now_s
+        self._next_s = min(self._next_s, now_s)
 
     def due(self, now_s: float) -> list[tuple[Any, list[int]]]:
         """The (peer, message ids) due at ``now_s``; advances the schedules."""
-        out = []
+        out: list[tuple[Any, list[int]]] = []
         eps = 1e-9
+        if now_s + eps < self._next_s:
+            return out
         for peer, entries in self._peers.items():
             if now_s + eps < self._soonest[peer]:
                 continue
@@ -566,6 +577,7 @@ class Telemetry:
             self._soonest[peer] = soonest
             if ids:
                 out.append((peer, ids))
+        self._next_s = min(self._soonest.values(), default=math.inf)
         return out
 
     def encode(self, msg_id: int, view: View) -> list[Msg]:
