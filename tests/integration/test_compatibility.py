@@ -220,7 +220,8 @@ def test_numbers_the_tables_give(gcs):
     declared = capabilities(gcs)  # what the QGroundControl section says QGC finds
     for bit in (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2, M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
                 M.MAV_PROTOCOL_CAPABILITY_MISSION_INT, M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
-                M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT):
+                M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT,
+                M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET):
         assert declared & bit, bit
     assert gcs.last("AUTOPILOT_VERSION").flight_sw_version >> 8 == 0x040600
 
