@@ -4,13 +4,15 @@
 (:func:`mavhexa.core.tick.tick`). It is pure and deterministic: simulation time is kept in
 the state, randomness comes from the environment's generator, and nothing reads a clock or
 a socket. ``Vehicle.signals()`` returns what the rest of mavhexa shows (telemetry, web frames,
-reports, tests); none of them reach inside.
+reports, tests); none of them reach inside. The records are NamedTuples: immutable, and built
+several times faster than frozen dataclasses (they are built on every telemetry tick).
 """
 
 from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,8 +53,7 @@ class Setpoint:
                 -1.0 if self.thrust is None else self.thrust)
 
 
-@dataclass(frozen=True, slots=True)
-class Kinematics:
+class Kinematics(NamedTuple):
     """The plant state in named, model-independent form."""
 
     pos_ned_m: Vec3
@@ -64,8 +65,7 @@ class Kinematics:
     omega_rad_s: tuple[float, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class Reference:
+class Reference(NamedTuple):
     """What the controllers track: shaped position and yaw with derivatives (NED, rad)."""
 
     pos_ned_m: Vec3
@@ -76,8 +76,7 @@ class Reference:
     yaw_acc_rad_s2: float
 
 
-@dataclass(frozen=True, slots=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
     """One control update: commands and the internal signals worth showing."""
 
     thrust_n: float
@@ -91,8 +90,7 @@ class ControlOutput:
     dist_ang_est_rad_s2: Vec3
 
 
-@dataclass(frozen=True, slots=True)
-class MixResult:
+class MixResult(NamedTuple):
     """What the mixer commanded and how much of the demand it could honour."""
 
     omega_cmd_rad_s: tuple[float, ...]
@@ -106,16 +104,14 @@ class MixResult:
         return self.thrust_scale != 1.0 or self.attitude_scale != 1.0 or self.yaw_scale != 1.0
 
 
-@dataclass(frozen=True, slots=True)
-class DisturbanceTruth:
+class DisturbanceTruth(NamedTuple):
     """The true lumped disturbances in the observer's coordinates (for 'oracle' and plots)."""
 
     acc_ned_m_s2: Vec3  # F_d / m + (k_t / m) v_wind
     ang_rad_s2: Vec3  # J^-1 C_n^b M_d (full model) or M_d / J about the Euler axes (paper)
 
 
-@dataclass(frozen=True, slots=True)
-class Signals:
+class Signals(NamedTuple):
     """A snapshot of everything worth showing, after the latest step."""
 
     time_s: float

@@ -9,7 +9,7 @@ docs/environment.md.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -19,8 +19,7 @@ from mavhexa.core.environment import (ES_CURSOR, ES_NOISE, ES_SIZE, NOISE_BLOCK,
 from mavhexa.params import EnvironmentParams
 
 
-@dataclass(frozen=True, slots=True)
-class EnvSample:
+class EnvSample(NamedTuple):
     """The environment at one instant, earth (NED) frame."""
 
     wind_ned_m_s: tuple[float, float, float]    # air-mass velocity: mean + turbulence, m/s
