@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+from mavhexa.core.plant import quat_from_euler  # noqa: F401  (one definition, the core's)
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -59,15 +61,6 @@ def body_rates_from_euler(roll: float, pitch: float, euler_rate: Vec3) -> Vec3:
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     return (dr - sp * dy, cr * dp + sr * cp * dy, -sr * dp + cr * cp * dy)
-
-
-def quat_from_euler(roll: float, pitch: float, yaw: float) -> Quat:
-    """Quaternion (w, x, y, z) equal to C_b^n of the ZYX Euler angles."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 def euler_from_quat(q: Quat) -> Vec3:

@@ -166,7 +166,6 @@ class Vehicle:
         self._nx = state_size(L.Model(int(self.c[L.C_MODEL])), len(self.motors))
         self._setpoint: Setpoint | None = None
         self._sp_loaded: Setpoint | None = None
-        self._env = EnvSample(ZERO3, ZERO3, ZERO3)
         self._kin: Kinematics | None = None
 
     # ------------------------------------------------------------------ state
@@ -277,8 +276,8 @@ class Vehicle:
         if self._kin is None:
             self._kin = _kin_record(s, n)
         e = L.S_ENV
-        self._env = EnvSample(_part(s, e, 3), _part(s, e + 3, 3), _part(s, e + 6, 3))  # type: ignore[arg-type]
+        env = EnvSample(_part(s, e, 3), _part(s, e + 3, 3), _part(s, e + 6, 3))  # type: ignore[arg-type]
         truth = DisturbanceTruth(_part(s, L.S_TRUTH, 3), _part(s, L.S_TRUTH + 3, 3))  # type: ignore[arg-type]
         return Signals(self.time_s, self._kin, self.on_ground, armed, self._setpoint, ref,
-                       control, mix, _part(s, L.S_CMD, n), self._env, truth, self.failed,
+                       control, mix, _part(s, L.S_CMD, n), env, truth, self.failed,
                        self.nan_rejects)

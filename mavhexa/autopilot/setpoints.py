@@ -222,11 +222,10 @@ def attitude_request(msg, speed_up_m_s: float, speed_down_m_s: float,
         raise MaskUnsupported("SET_ATTITUDE_TARGET: neither an attitude nor body rates")
     else:
         roll = pitch = yaw = None
+    t = min(max(msg.thrust, 0.0), 1.0)
     if guid_options & THRUST_AS_THRUST:
-        climb, thrust = None, min(max(msg.thrust, 0.0), 1.0)
+        climb, thrust = None, t
     else:
-        t = min(max(msg.thrust, 0.0), 1.0)
-        climb = (t - 0.5) * 2.0 * (speed_up_m_s if t > 0.5 else speed_down_m_s)
-        thrust = None
+        climb, thrust = (t - 0.5) * 2.0 * (speed_up_m_s if t > 0.5 else speed_down_m_s), None
     return AttitudeRequest(roll, pitch, yaw, None if rates is None else rates[2], climb, thrust,
                            None if attitude or rates is None else rates[:2])

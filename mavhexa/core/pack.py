@@ -11,17 +11,18 @@ import math
 
 import numpy as np
 
-from mavhexa.core import control, plant
+from mavhexa.core import plant
 from mavhexa.core.layout import (C_B, C_CONTROLLER, C_COS_TILT, C_DAMP_J, C_FAILED, C_FF,
                                  C_FILT_W, C_GAINS, C_THRUST_MAX, C_GRAV, C_INV_M, C_INV_TAU, C_J, C_JR, C_KDM,
                                  C_KR, C_KT, C_LAW, C_MASS, C_MIN_UP, C_MIXER, C_MODEL, C_N, C_NX,
                                  C_OBS_GAIN, C_PID, C_PITCH_K, C_RK2, C_ROLL_K, C_SHAPERS, C_SIZE,
                                  C_SPIN, C_SWITCH, C_TAN_TILT, C_W_HI, C_W_LO, C_YAW_K,
-                                 F_GROUND, GAIN_STRIDE, K_EUL, MOTORS_MAX, P_ANGLE_RP,
+                                 F_GROUND, GAIN_STRIDE, MOTORS_MAX, P_ANGLE_RP,
                                  P_ANGLE_YAW, P_POS_XY, P_POS_Z, P_RATE_RP, P_RATE_YAW, P_VEL_XY,
-                                 P_VEL_Z, P_VMAX_XY, P_VMAX_Z, S_SHAPER, S_SIZE, S_X, Controller,
+                                 P_VEL_Z, P_VMAX_XY, P_VMAX_Z, S_SIZE, S_X, Controller,
                                  Feedforward, Integrator, Law, Model, Switching)
 from mavhexa.core.mixer import pack_mixer
+from mavhexa.core.tick import hold_reference_here
 from mavhexa.model.rotors import allocation_matrix
 from mavhexa.params import Config
 
@@ -108,7 +109,5 @@ def initial_state(c, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0, omega_rad_
         st[x0 + i] = float(omega_rad_s)
     st[F_GROUND] = 1.0 if on_ground else 0.0
     plant.kinematics(st, c)
-    for i in range(4):
-        st[S_SHAPER + 3 * i] = st[S_X + i] if i < 3 else st[K_EUL + 2]
-    control.reset(st)
+    hold_reference_here(st)
     return st
