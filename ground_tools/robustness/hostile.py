@@ -1581,9 +1581,9 @@ def dashboard(full: bool = False) -> dict:
             out["vehicle_fds_peak_seen"] = peak
             # the parameter save, with the connections held
             since = gcs.mark()
-            _param_set(gcs, "BATT_LOW_TIMER", 42.5)
-            pump([gcs], 3.0, lambda: _file_value(parm, "BATT_LOW_TIMER") == 42.5)
-            out["param_saved"] = _file_value(parm, "BATT_LOW_TIMER") == 42.5
+            _param_set(gcs, "BATT_LOW_TIMER", 42)
+            pump([gcs], 3.0, lambda: _file_value(parm, "BATT_LOW_TIMER") == 42)
+            out["param_saved"] = _file_value(parm, "BATT_LOW_TIMER") == 42
             out["write_failed_text"] = gcs.said("write failed", since)
             if not out["param_saved"] or out["write_failed_text"]:
                 problems.append(f"parameter save with {IDLE_CONNECTIONS} idle connections: "

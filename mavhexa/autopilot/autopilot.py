@@ -36,6 +36,7 @@ from pymavlink.dialects.v20.development import MAVLINK_MSG_ID_CURRENT_MODE as CU
 from mavhexa.autopilot import commands
 from mavhexa.autopilot.battery import Battery, shaft_power_w
 from mavhexa.autopilot.failsafe import Failsafe
+from mavhexa.autopilot.geofence import ALT_MAX, FENCE_ACTIONS, FENCE_NAMES, GIVE_UP_M, Geofence
 from mavhexa.autopilot.missions import Missions
 from mavhexa.autopilot.modes import (ATTITUDE_MODES, GuidedRequest, Mode, ModeMachine,
                                      prearm_failures)
@@ -101,7 +102,8 @@ class Autopilot:
         self.stored_tree = tree  # the parameter storage: what a reboot loads
         self._persist = persist  # the shell's: writes the storage to the --params file
         self._rebooting_s = 0.0  # > 0 while rebooting: silent, deaf
-        self.missions = Missions(self)  # the mission protocol and AUTO's runner; a reset keeps the mission
+        self.geofence = Geofence(tree.settings.failsafe)  # a reset keeps its zones
+        self.missions = Missions(self)  # the protocol, the mission, fence and rally points; a reset keeps them
         self._start()
         self.registry = ParamRegistry()
         self.params = ParamService(self.registry, lambda: self.tree,
@@ -126,7 +128,9 @@ class Autopilot:
         self.failsafe = Failsafe(tree.settings.failsafe, tree.settings.battery)
         self.modes = ModeMachine(tree.settings.nav, tree.config, self.home_ned_m, self._yaw0, self.notify)
         self.modes.auto = self.missions.runner
+        self.modes.rtl_destination = self.rtl_destination
         self.missions.runner.restart()
+        self.geofence.reset()
         self.gcs_last_s: float | None = None
         self.rc = RcInput()
         self._vel_prev: tuple[float, float, float] | None = None  # for the accelerometer
@@ -285,8 +289,8 @@ class Autopilot:
     def prearm(self) -> list[str]:
         """Pre-arm check failures now (empty when ready to arm)."""
         s = self.tree.settings
-        extra = []
-        if s.failsafe.fence_enable and s.nav.rtl_alt_m >= s.failsafe.fence_alt_max_m:
+        extra = self.geofence.prearm(self.position_ned_m(), self.home_ned_m)
+        if self.geofence.enabled & ALT_MAX and s.nav.rtl_alt_m >= s.failsafe.fence_alt_max_m:
             extra.append("RTL_ALT is above FENCE_ALT_MAX")
         b = s.battery
         if b.low_volt > 0 and b.crit_volt >= b.low_volt:
@@ -302,10 +306,11 @@ class Autopilot:
         """A snapshot for the telemetry encoders."""
         fs, modes = self.failsafe, self.modes
         enabled = SENSORS
-        if not self.tree.settings.failsafe.fence_enable:
+        fence_on = bool(self.geofence.enabled)
+        if not fence_on:
             enabled &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
         health = SENSORS
-        if fs.fence_breached:
+        if self.geofence.breached:
             health &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
         if fs.battery_level:
             health &= ~mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
@@ -330,7 +335,8 @@ class Autopilot:
                     rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
                     rc_us=self.rc.pulses_us(self.time_s),
                     accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat), force),
-                    state_healthy=healthy, rotors=len(a.motors))
+                    state_healthy=healthy, rotors=len(a.motors),
+                    fence=self.geofence.status() if fence_on else None)
 
     # ------------------------------------------------------------------ actions (commands use these)
 
@@ -383,11 +389,17 @@ class Autopilot:
         return self.modes.set_mode(number)
 
     def guided(self, req: GuidedRequest) -> tuple[int, str]:
-        """Apply a GUIDED target after the distance check."""
+        """Apply a GUIDED target after the distance and fence checks (ArduCopter refuses a
+        destination outside an enabled fence)."""
         try:
             check_distance(req, self.home_ned_m, self.tree.settings.nav.max_dist_m)
         except SetpointRefused as exc:
             return mavlink.MAV_RESULT_DENIED, str(exc)
+        if any(p is not None for p in req.pos_ned_m) and self.geofence.enabled:
+            t = self.modes.target.pos
+            to = tuple(t[i] if p is None else p for i, p in enumerate(req.pos_ned_m))
+            if not self.geofence.allows(to, self.home_ned_m):  # type: ignore[arg-type]
+                return mavlink.MAV_RESULT_DENIED, "setpoint refused: outside the fence"
         if not self.modes.guided(req):
             return mavlink.MAV_RESULT_FAILED, "needs GUIDED"
         return mavlink.MAV_RESULT_ACCEPTED, ""
@@ -437,6 +449,7 @@ class Autopilot:
         self.home_ned_m = ned  # type: ignore[assignment]
         self.home = self.geodetic(ned)
         self.modes.set_home(self.home_ned_m)
+        self.missions.home_moved()
         self.telemetry.expedite(mavlink.MAVLINK_MSG_ID_HOME_POSITION, self.time_s)
         self.notify(mavlink.MAV_SEVERITY_INFO, "Home set")
         return mavlink.MAV_RESULT_ACCEPTED, ""
@@ -504,6 +517,7 @@ class Autopilot:
         s = tree.settings
         self.modes.config, self.modes.nav = tree.config, s.nav
         self.failsafe.params, self.failsafe.battery_params = s.failsafe, s.battery
+        self.geofence.params = s.failsafe
         self.battery.params = s.battery
         a = tree.config.airframe
         self._kq = a.kq_nm_per_rad2_s2
@@ -520,10 +534,26 @@ class Autopilot:
         component = getattr(msg, "target_component", 0)
         return system in (0, self.sysid) and component in (0, self.compid)
 
+    def rtl_destination(self, pos_ned_m) -> tuple[float, float, float]:
+        """Where RTL goes from ``pos_ned_m``, as ArduCopter's AP_Rally: the nearest rally point
+        inside the fence; home if that is farther than RALLY_LIMIT_KM (0: no limit) or, with
+        RALLY_INCL_HOME, if home is nearer. Horizontal distances; NED, m."""
+        nav, fence, home = self.tree.settings.nav, self.geofence, self.home_ned_m
+        points = [p for p in self.missions.rally_points_ned_m() if fence.allows(p, home)]
+        if not points:
+            return home
+        here = (pos_ned_m[0], pos_ned_m[1])
+        best = min(points, key=lambda p: math.dist(here, p[:2]))
+        d = math.dist(here, best[:2])
+        if nav.rally_limit_km > 0.0 and d > nav.rally_limit_km * 1000.0:
+            return home
+        if nav.rally_incl_home and math.dist(here, home[:2]) <= d:
+            return home
+        return best
+
     def _failsafes(self) -> None:
         modes = self.modes
-        alt = self.home_ned_m[2] - self.vehicle.kin.pos_ned_m[2]
-        for req in self.failsafe.check(self.time_s, modes.armed, modes.flying, alt, self.gcs_last_s,
+        for req in self.failsafe.check(self.time_s, modes.armed, modes.flying, self.gcs_last_s,
                                        self.battery.state, self.vehicle.nan_rejects,
                                        signals=self.vehicle.signals):
             self.notify(mavlink.MAV_SEVERITY_CRITICAL if req.mode else mavlink.MAV_SEVERITY_WARNING,
@@ -534,8 +564,26 @@ class Autopilot:
                 modes.disarm(True, "crash" if req.disarm else "failsafe")
             elif modes.mode != Mode.LAND and modes.mode != req.mode:
                 modes.set_mode(req.mode)
-        fs = self.tree.settings.failsafe
-        modes.rtl_ceiling_m = fs.fence_alt_max_m - 2.0 if fs.fence_enable else math.inf
+        self._fence()
+
+    def _fence(self) -> None:
+        """The fence, while flying: on a fresh breach, FENCE_ACTION (LAND instead, beyond
+        GIVE_UP_M), as ArduCopter's fence_check; LAND is never left."""
+        modes, fence = self.modes, self.geofence
+        modes.rtl_ceiling_m = fence.safe_alt_max_m()
+        if not (modes.armed and modes.flying and fence.enabled):
+            return
+        landing = modes.mode == Mode.LAND or modes.rtl_stage == "land"
+        fresh, beyond_m = fence.check(self.time_s, self.position_ned_m(), self.home_ned_m, landing)
+        if not fresh:
+            return
+        names = ", ".join(FENCE_NAMES[k] for k in sorted(FENCE_NAMES) if fresh & k)
+        action = self.tree.settings.failsafe.fence_action
+        mode = Mode.LAND if action and beyond_m > GIVE_UP_M else FENCE_ACTIONS.get(action)
+        self.notify(mavlink.MAV_SEVERITY_CRITICAL if mode else mavlink.MAV_SEVERITY_WARNING,
+                    f"Fence breached: {names}" + (f", {beyond_m:.0f} m out" if beyond_m >= 1.0 else ""))
+        if mode is not None and modes.mode != Mode.LAND and modes.mode != mode:
+            modes.set_mode(mode)
 
     def _drain(self) -> list[Out]:
         """Queued messages and STATUSTEXTs (long texts in 50-character chunks)."""

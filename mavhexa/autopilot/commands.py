@@ -173,6 +173,18 @@ def condition_yaw(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     return Reply(*ap.guided(GuidedRequest(yaw_rad=yaw_target_rad(cmd.p1, cmd.p3, cmd.p4, ap.yaw_rad()))))
 
 
+@handles(mavlink.MAV_CMD_DO_FENCE_ENABLE)
+def do_fence_enable(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+    """param1 0 disables the fence, 1 enables it (FENCE_ENABLE, not stored), 2 disables the
+    floor only, as ArduPilot (MAVProxy's ``fence enable``, ``fence disable``)."""
+    if cmd.p1 not in (0.0, 1.0, 2.0):
+        return Reply(DENIED, "DO_FENCE_ENABLE: param1 must be 0, 1 or 2")
+    ap.geofence.floor_disabled = cmd.p1 == 2.0
+    if cmd.p1 == 2.0:
+        return Reply(ACCEPTED)
+    return Reply(*ap.set_param("FENCE_ENABLE", cmd.p1))
+
+
 @handles(mavlink.MAV_CMD_DO_CHANGE_SPEED)
 def do_change_speed(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     """param1 0/1 horizontal, 2 climb, 3 descent; param2 m/s (<= 0: no change)."""

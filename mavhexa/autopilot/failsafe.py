@@ -1,9 +1,8 @@
-"""Failsafes on simulation time: GCS heartbeat loss, the altitude fence, the battery, NaN guard,
-loss of control and crashes.
+"""Failsafes on simulation time: GCS heartbeat loss, the battery, NaN guard, loss of control
+and crashes (the fence is ``geofence.py``; its parameters are here, with the other failsafes').
 
 Each condition latches when it starts and asks once for its configured action (a mode, in
-ArduPilot's numbering of FS_GCS_ENABLE, FENCE_ACTION and BATT_FS_*_ACT); the autopilot
-applies it. Timing uses simulation time only, so a run at speed-up X needs a GCS heartbeat
+ArduPilot's numbering of FS_GCS_ENABLE and BATT_FS_*_ACT); the autopilot applies it. Timing uses simulation time only, so a run at speed-up X needs a GCS heartbeat
 X times as often as a real-time one (or a larger FS_GCS_TIMEOUT); FS_GCS_ENABLE is 0 by default.
 
 Control: the vehicle tracks a shaped reference (``Signals.ref``) within centimetres in normal
@@ -29,12 +28,9 @@ from mavhexa.vehicle import Signals
 #: 4 SmartRTL/LAND, 5 LAND, 6 auto DO_LAND_START/RTL, 7 BRAKE/LAND)
 GCS_ACTIONS = {1: Mode.RTL, 2: Mode.RTL, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND, 6: Mode.RTL,
                7: Mode.BRAKE}
-#: FENCE_ACTION -> mode (0 report only, 1 RTL/LAND, 2 LAND, 3 SmartRTL/RTL, 4 BRAKE, 5 SmartRTL/LAND)
-FENCE_ACTIONS = {1: Mode.RTL, 2: Mode.LAND, 3: Mode.RTL, 4: Mode.BRAKE, 5: Mode.LAND}
 #: BATT_FS_LOW_ACT / BATT_FS_CRT_ACT -> mode (0 none, 1 LAND, 2 RTL, 3 SmartRTL/RTL, 4 SmartRTL/LAND)
 BATTERY_ACTIONS = {1: Mode.LAND, 2: Mode.RTL, 3: Mode.RTL, 4: Mode.LAND}
 
-FENCE_HYSTERESIS_M = 1.0   # the fence breach clears this far below FENCE_ALT_MAX
 NAN_UNHEALTHY_S = 5.0      # the state counts as unhealthy this long after a NaN guard trip
 TRACK_LOST_M = 5.0         # this far from the shaped reference, the vehicle cannot hold it
 TRACK_LOST_S = 0.5         # ... for this long (simulation time)
@@ -52,8 +48,14 @@ class FailsafeParams(Params):
     gcs_sysid: int = spec(255, 1, 255, doc="system id of the GCS whose heartbeats (and sticks) "
                                            "keep the link alive; MAVSDK is 245")
     fence_enable: int = spec(0, 0, 1)
+    fence_type: int = spec(7, 0, 15, doc="fences in force: 1 ceiling, 2 circle about home, "
+                                        "4 uploaded zones, 8 floor")
     fence_alt_max_m: float = spec(100.0, 10.0, 1000.0, unit="m", doc="ceiling above home")
+    fence_alt_min_m: float = spec(-10.0, -100.0, 100.0, unit="m", doc="floor above home")
+    fence_radius_m: float = spec(300.0, 30.0, 10000.0, unit="m", doc="circle about home")
+    fence_margin_m: float = spec(2.0, 1.0, 10.0, unit="m", doc="RTL stays this far inside the ceiling")
     fence_action: int = spec(1, 0, 5, doc="action on a fence breach; 0 = report only")
+    fence_options: int = spec(0, 0, 7, doc="bit 2: inside any inclusion zone is enough (their union)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,7 +74,6 @@ class Failsafe:
     def __init__(self, params: FailsafeParams, battery: BatteryParams) -> None:
         self.params, self.battery_params = params, battery
         self.gcs_lost = False
-        self.fence_breached = False
         self.battery_level = 0  # 0 ok, 1 low, 2 critical (latched)
         self._low_since_s: float | None = None
         self._crit_since_s: float | None = None
@@ -88,10 +89,10 @@ class Failsafe:
         """False for a while after the NaN guard rejected a step."""
         return self._nan_at_s is None or now_s - self._nan_at_s > NAN_UNHEALTHY_S
 
-    def check(self, now_s: float, armed: bool, flying: bool, alt_m: float,
+    def check(self, now_s: float, armed: bool, flying: bool,
               gcs_last_s: float | None, battery: BatteryState, nan_rejects: int,
               signals: Callable[[], Signals] | None = None) -> list[Request]:
-        """The failsafes that start now (``alt_m`` above home, ``gcs_last_s`` None: no GCS yet;
+        """The failsafes that start now (``gcs_last_s`` None: no GCS yet;
         ``signals``: the vehicle's, read every TRACK_PERIOD_S for the control checks while
         flying)."""
         out: list[Request] = []
@@ -109,13 +110,6 @@ class Failsafe:
         elif self.gcs_lost and not lost:
             out.append(Request("GCS failsafe cleared", None))
         self.gcs_lost = lost
-        if p.fence_enable and armed and flying and alt_m > p.fence_alt_max_m:
-            if not self.fence_breached:
-                self.fence_breached = True
-                out.append(Request(f"Failsafe: altitude fence {p.fence_alt_max_m:.0f} m breached",
-                                   FENCE_ACTIONS.get(p.fence_action)))
-        elif self.fence_breached and (not p.fence_enable or alt_m < p.fence_alt_max_m - FENCE_HYSTERESIS_M):
-            self.fence_breached = False
         out.extend(self._battery(now_s, battery))
         return out
 

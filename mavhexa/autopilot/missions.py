@@ -26,8 +26,14 @@ current home (MAV_FRAME_GLOBAL, AMSL). The stored items are 1..n.
   ``current`` 3 a GUIDED altitude change, as in ArduPilot: answered with MISSION_ACK
   (MAV_MISSION_ACCEPTED, or MAV_MISSION_ERROR outside GUIDED or for a target refused), at any
   time, whether an upload is under way or not; neither touches the stored mission.
-- Fence and rally: a download counts 0, an empty upload and a clear are accepted, anything else
-  is MAV_MISSION_UNSUPPORTED.
+- The fence (MAV_MISSION_TYPE_FENCE) and the rally points (MAV_MISSION_TYPE_RALLY) go the same
+  way, each with its own upload, and without a home item: their items are 0..n-1. A fence item
+  is an inclusion or exclusion polygon vertex or circle, or a return point
+  (:func:`geofence.item_error` checks it: a circle of radius <= 0 is MAV_MISSION_INVALID_PARAM1);
+  the upload as a whole is checked at its end (a polygon's vertices together and as many as
+  its param1 says: else MAV_MISSION_ERROR), and then the geofence flies with it. A rally point
+  is NAV_RALLY_POINT in a global frame; RTL uses the nearest (``Autopilot.rtl_destination``).
+  MISSION_CLEAR_ALL with MAV_MISSION_TYPE_ALL clears all three.
 
 :class:`MissionRunner` flies the mission in AUTO (it is the ModeMachine's navigator), one item
 after another, and broadcasts MISSION_ITEM_REACHED as each completes and MISSION_CURRENT when
@@ -38,12 +44,13 @@ them). Time is simulation time (the guidance steps' dt).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot import commands
+from mavhexa.autopilot import commands, geofence
 from mavhexa.autopilot.modes import TAKEOFF_DONE_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, GuidedRequest, Mode
 from mavhexa.autopilot.setpoints import AMSL_FRAMES, GLOBAL_FRAMES, RELATIVE_FRAMES, global_position_ned
 from mavhexa.autopilot.telemetry import (MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED, UINT16_MAX,
@@ -69,7 +76,6 @@ LAT_MAX_E7, LON_MAX_E7 = 900_000_000, 1_800_000_000
 
 MISSION, FENCE, RALLY, ALL_TYPES = (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE,
                                     M.MAV_MISSION_TYPE_RALLY, M.MAV_MISSION_TYPE_ALL)
-_TYPE_NAMES = {FENCE: "Fence", RALLY: "Rally", ALL_TYPES: "Mission type ALL"}
 POSITION_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES
 ANY_FRAMES = POSITION_FRAMES | {M.MAV_FRAME_MISSION}  # for items without a position
 NAV_COMMANDS = frozenset((M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_TAKEOFF,
@@ -87,7 +93,7 @@ def _int32(value: float) -> int:
 
 @dataclass(frozen=True, slots=True)
 class MissionItem:
-    """One item as MISSION_ITEM_INT carries it: ``x``, ``y`` latitude and longitude in degE7 in
+    """One item (of a mission, fence or rally list) as MISSION_ITEM_INT carries it: ``x``, ``y`` latitude and longitude in degE7 in
     global frames; ``z`` metres (altitude in the frame); ``p1..p4`` as sent."""
 
     seq: int
@@ -112,8 +118,9 @@ class MissionItem:
         return cls(msg.seq, msg.frame, msg.command, msg.autocontinue, msg.param1, msg.param2,
                    msg.param3, msg.param4, x, y, msg.z)
 
-    def message(self, target: tuple[int, int], legacy: bool, current: bool) -> Any:
-        """This item as MISSION_ITEM_INT, or as MISSION_ITEM (degrees) when ``legacy``."""
+    def message(self, target: tuple[int, int], legacy: bool, current: bool, mission_type: int = MISSION) -> Any:
+        """This item of list ``mission_type`` as MISSION_ITEM_INT, or as MISSION_ITEM (degrees)
+        when ``legacy``."""
         x: float = self.x
         y: float = self.y
         kind = M.MAVLink_mission_item_int_message
@@ -121,7 +128,7 @@ class MissionItem:
             scale = 1e-7 if self.frame in GLOBAL_FRAMES else 1.0
             x, y, kind = x * scale, y * scale, M.MAVLink_mission_item_message
         return kind(target[0], target[1], self.seq, self.frame, self.command, int(current),
-                    self.autocontinue, self.p1, self.p2, self.p3, self.p4, x, y, self.z, MISSION)
+                    self.autocontinue, self.p1, self.p2, self.p3, self.p4, x, y, self.z, mission_type)
 
 
 def home_item(home: tuple[float, float, float]) -> MissionItem:
@@ -179,6 +186,8 @@ COMMANDS: dict[int, tuple[bool, tuple[Any, Any, Any, Any]]] = {
                                       (_one_of(-1, 0, 1), "direction must be -1, 0 or 1"),
                                       (math.isfinite, "relative must be finite (0 absolute, else relative)"))),
     M.MAV_CMD_CONDITION_CHANGE_ALT: (True, ((_finite_or_nan, "climb rate must be finite"), None, None, None)),
+    M.MAV_CMD_DO_FENCE_ENABLE: (False, ((_one_of(0, 1, 2), "must be 0 disable, 1 enable, 2 disable the floor"),
+                                        None, None, None)),
     M.MAV_CMD_CONDITION_DELAY: (False, ((_nonneg, "delay must be >= 0 s"), None, None, None)),
     M.MAV_CMD_DO_SET_ROI: (True, ((_one_of(0, M.MAV_ROI_LOCATION), "ROI mode must be 0 or 3 (location)"),
                                   None, None, None)),
@@ -258,10 +267,57 @@ def _ack(target: tuple[int, int], result: int, mission_type: int = MISSION) -> A
     return M.MAVLink_mission_ack_message(target[0], target[1], result, mission_type)
 
 
+def check_rally_item(item: MissionItem) -> None:
+    """Raise ItemRefused unless ``item`` is a rally point ArduPilot would store: NAV_RALLY_POINT
+    in a global frame, latitude and longitude in range, an altitude that fits its int16 metres."""
+    if item.command != M.MAV_CMD_NAV_RALLY_POINT:
+        raise ItemRefused(M.MAV_MISSION_UNSUPPORTED, f"command {command_name(item.command)} is not a rally point")
+    if item.frame not in POSITION_FRAMES:
+        raise ItemRefused(M.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {item.frame} is not supported "
+                          "(GLOBAL or GLOBAL_RELATIVE_ALT, and their _INT forms)")
+    if not abs(item.x) <= LAT_MAX_E7:
+        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range")
+    if not abs(item.y) <= LON_MAX_E7:
+        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range")
+    if not -32768.0 <= item.z <= 32767.0:
+        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude out of range")
+
+
+def check_fence_item(item: MissionItem) -> None:
+    """Raise ItemRefused for a fence item :func:`geofence.item_error` refuses."""
+    error = geofence.item_error(item)
+    if error is not None:
+        raise ItemRefused(*error)
+
+
+def check_fence(items: tuple[MissionItem, ...]) -> None:
+    """Raise ItemRefused (MAV_MISSION_ERROR) for a fence :func:`geofence.sequence_error` refuses."""
+    error = geofence.sequence_error(items)
+    if error is not None:
+        raise ItemRefused(M.MAV_MISSION_ERROR, error)
+
+
+@dataclass(frozen=True)
+class ListKind:
+    """One of the three lists the protocol carries: how its items are named and checked.
+    ``home``: item 0 is home, sent on download and skipped on upload (missions only)."""
+
+    name: str
+    home: bool
+    check_item: Callable[[MissionItem], None]
+    check_all: Callable[[tuple[MissionItem, ...]], None] = lambda items: None
+
+
+KINDS = {MISSION: ListKind("Mission", True, check_item), FENCE: ListKind("Fence", False, check_fence_item,
+                                                                          check_fence),
+         RALLY: ListKind("Rally", False, check_rally_item)}
+
+
 @dataclass
 class _Upload:
     peer: Any
     source: tuple[int, int]  # the uploader's system and component
+    kind: int                # MAV_MISSION_TYPE_*
     count: int
     requested_s: float
     items: list[MissionItem] = field(default_factory=list)
@@ -269,15 +325,17 @@ class _Upload:
 
 
 class Missions:
-    """The mission protocol and the stored mission (items 1..n); ``runner`` flies it."""
+    """The mission protocol for the mission, the fence and the rally points; ``runner`` flies
+    the mission. Each list has its own upload, so a fence may follow a mission at once."""
 
     def __init__(self, host: Autopilot) -> None:
         self.host = host
-        self.items: tuple[MissionItem, ...] = ()
+        self.lists: dict[int, tuple[MissionItem, ...]] = {kind: () for kind in KINDS}
         self.runner = MissionRunner(host)
         self.counters = {"uploads": 0, "refused": 0, "cancelled": 0, "re_requests": 0}
-        self._upload: _Upload | None = None
-        self._done: tuple[Any, tuple[int, int], int] | None = None  # last upload: peer, source, seq
+        self._uploads: dict[int, _Upload] = {}
+        self._done: dict[int, tuple[Any, tuple[int, int], int]] = {}  # last upload: peer, source, seq
+        self._rally_ned: tuple[Vec3, ...] | None = None  # the rally points in NED, cached
         self._handlers = {
             "MISSION_COUNT": self._on_count, "MISSION_ITEM": self._on_item,
             "MISSION_ITEM_INT": self._on_item, "MISSION_REQUEST_LIST": self._on_request_list,
@@ -287,13 +345,26 @@ class Missions:
         }
 
     @property
+    def items(self) -> tuple[MissionItem, ...]:
+        """The mission (items 1..n)."""
+        return self.lists[MISSION]
+
+    @property
     def uploading(self) -> bool:
-        return self._upload is not None
+        return bool(self._uploads)
 
     @property
     def idle(self) -> bool:
         """Nothing for :meth:`poll` to do: no news from the runner, no upload under way."""
-        return self._upload is None and not self.runner.has_news
+        return not self._uploads and not self.runner.has_news
+
+    def rally_points_ned_m(self) -> tuple[Vec3, ...]:
+        """The rally points (NED, m; their altitudes in their frames)."""
+        if self._rally_ned is None:
+            host = self.host
+            self._rally_ned = tuple(item_position_ned(item, host.home_ned_m, host.origin, host.home)
+                                    for item in self.lists[RALLY])
+        return self._rally_ned
 
     def handle(self, msg: Any, peer: Any) -> list[Out]:
         """One mission-protocol message from ``peer``; the replies (and the runner's news)."""
@@ -302,124 +373,157 @@ class Missions:
     def poll(self) -> list[Out]:
         """Per tick unless :attr:`idle`, before the telemetry: the runner's news (so
         MISSION_ITEM_REACHED of a LAND comes before the disarmed HEARTBEAT), then an item asked
-        for again or the upload given up."""
-        news = self.runner.drain()
-        up, now = self._upload, self.host.time_s
-        if up is None:
-            return news
-        if now < up.requested_s:  # time went back (a simulation reset)
-            up.requested_s = now
-        if now - up.requested_s < ITEM_TIMEOUT_S - 1e-9:
-            return news
-        if up.retries >= RETRIES:
-            self._upload = None
-            self.counters["cancelled"] += 1
-            self.host.notify(M.MAV_SEVERITY_WARNING, f"Mission upload cancelled: no item {len(up.items)} "
-                             f"after {RETRIES} requests")
-            return news + [(up.peer, _ack(up.source, M.MAV_MISSION_OPERATION_CANCELLED))]
-        up.retries += 1
-        self.counters["re_requests"] += 1
-        return news + [self._request(up)]
+        for again or an upload given up."""
+        out = self.runner.drain()
+        now = self.host.time_s
+        for kind, up in list(self._uploads.items()):
+            if now < up.requested_s:  # time went back (a simulation reset)
+                up.requested_s = now
+            if now - up.requested_s < ITEM_TIMEOUT_S - 1e-9:
+                continue
+            if up.retries >= RETRIES:
+                del self._uploads[kind]
+                self.counters["cancelled"] += 1
+                self.host.notify(M.MAV_SEVERITY_WARNING, f"{KINDS[kind].name} upload cancelled: no item "
+                                 f"{len(up.items)} after {RETRIES} requests")
+                out.append((up.peer, _ack(up.source, M.MAV_MISSION_OPERATION_CANCELLED, kind)))
+                continue
+            up.retries += 1
+            self.counters["re_requests"] += 1
+            out.append(self._request(up))
+        return out
 
-    def commit(self, items: tuple[MissionItem, ...]) -> None:
-        """Make ``items`` (1..n) the mission."""
-        self.items = items
-        self.runner.load(items)
+    def commit(self, items: tuple[MissionItem, ...], kind: int = MISSION) -> None:
+        """Make ``items`` (the mission's 1..n) the list of ``kind``."""
+        self.lists[kind] = items
+        if kind == MISSION:
+            self.runner.load(items)
+        elif kind == FENCE:
+            host = self.host
+            self.host.geofence.zones = geofence.zones_from_items(
+                items, lambda x, y: global_position_ned(M.MAV_FRAME_GLOBAL, x * 1e-7, y * 1e-7,
+                                                        host.origin[2], host.origin, host.home)[:2])
+        else:
+            self._rally_ned = None
+
+    def home_moved(self) -> None:
+        """Home moved: rally points in the relative frame move with it."""
+        self._rally_ned = None
 
     # ------------------------------------------------------------------ handlers
 
+    def _unsupported(self, src: tuple[int, int], kind: int, peer: Any) -> list[Out]:
+        self.host.notify(M.MAV_SEVERITY_WARNING, f"Mission type {kind} is not supported")
+        return [(peer, _ack(src, M.MAV_MISSION_UNSUPPORTED, kind))]
+
+    def _busy(self, kind: int, peer: Any, src: tuple[int, int]) -> bool:
+        """Another peer is uploading this list."""
+        up = self._uploads.get(kind)
+        return up is not None and (up.peer, up.source) != (peer, src)
+
     def _on_count(self, msg: Any, peer: Any) -> list[Out]:
         src, kind = _source(msg), _mission_type(msg)
-        if kind != MISSION:
-            ok = msg.count == 0 and kind in (FENCE, RALLY)
-            if not ok:
-                self.host.notify(M.MAV_SEVERITY_WARNING, f"{_TYPE_NAMES.get(kind, kind)} upload refused: "
-                                 "fence and rally points are not supported (an empty list is)")
-            return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_UNSUPPORTED, kind))]
-        up = self._upload
-        if up is not None and (up.peer, up.source) != (peer, src):
-            return [(peer, _ack(src, M.MAV_MISSION_DENIED))]
-        self._upload = None
+        if kind not in KINDS:
+            return self._unsupported(src, kind, peer)
+        if self._busy(kind, peer, src):
+            return [(peer, _ack(src, M.MAV_MISSION_DENIED, kind))]
+        self._uploads.pop(kind, None)
+        name = KINDS[kind].name
         if msg.count > MAX_ITEMS:
-            self.host.notify(M.MAV_SEVERITY_WARNING, f"Mission refused: at most {MAX_ITEMS} items")
-            return [(peer, _ack(src, M.MAV_MISSION_NO_SPACE))]
+            self.host.notify(M.MAV_SEVERITY_WARNING, f"{name} refused: at most {MAX_ITEMS} items")
+            return [(peer, _ack(src, M.MAV_MISSION_NO_SPACE, kind))]
         if msg.count == 0:
-            self.commit(())
-            return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED))]
-        self._upload = _Upload(peer, src, msg.count, self.host.time_s)
-        return [self._request(self._upload)]
+            self.commit((), kind)
+            return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED, kind))]
+        self._uploads[kind] = up = _Upload(peer, src, kind, msg.count, self.host.time_s)
+        return [self._request(up)]
 
     def _on_item(self, msg: Any, peer: Any) -> list[Out]:
         src, kind = _source(msg), _mission_type(msg)
-        if kind != MISSION:
-            return [(peer, _ack(src, M.MAV_MISSION_UNSUPPORTED, kind))]
-        if msg.current in (GUIDED_GOTO, GUIDED_ALTITUDE):
+        if kind not in KINDS:
+            return self._unsupported(src, kind, peer)
+        if kind == MISSION and msg.current in (GUIDED_GOTO, GUIDED_ALTITUDE):
             return [(peer, _ack(src, self._guided_item(MissionItem.from_message(msg), msg.current)))]
-        up = self._upload
+        up = self._uploads.get(kind)
         if up is None:  # our ACK was lost and the last item comes again: ACK it again
-            repeat = self._done == (peer, src, msg.seq)
-            return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED if repeat else M.MAV_MISSION_ERROR))]
+            repeat = self._done.get(kind) == (peer, src, msg.seq)
+            return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED if repeat else M.MAV_MISSION_ERROR, kind))]
         if (up.peer, up.source) != (peer, src):
-            return [(peer, _ack(src, M.MAV_MISSION_DENIED))]
+            return [(peer, _ack(src, M.MAV_MISSION_DENIED, kind))]
         expected = len(up.items)
         if msg.seq != expected:  # dropped; a later one: ask for the expected one now
             return [self._request(up)] if msg.seq > expected else []
         item = MissionItem.from_message(msg)
-        if item.seq > 0:
-            try:
-                check_item(item)
-            except ItemRefused as exc:
-                self._upload = None
-                self.counters["refused"] += 1
-                self.host.notify(M.MAV_SEVERITY_WARNING, f"Mission item {item.seq} refused: {exc}")
-                return [(peer, _ack(src, exc.result))]
+        spec = KINDS[kind]
+        try:
+            if item.seq > 0 or not spec.home:
+                spec.check_item(item)
+        except ItemRefused as exc:
+            return self._refuse(up, exc, f"{spec.name} item {item.seq} refused: {exc}")
         up.items.append(item)
         up.retries = 0
         if len(up.items) < up.count:
             return [self._request(up)]
-        self._upload, self._done = None, (peer, src, item.seq)
+        items = tuple(up.items[1:] if spec.home else up.items)
+        try:
+            spec.check_all(items)
+        except ItemRefused as exc:
+            return self._refuse(up, exc, f"{spec.name} refused: {exc}")
+        del self._uploads[kind]
+        self._done[kind] = (peer, src, item.seq)
         self.counters["uploads"] += 1
-        self.commit(tuple(up.items[1:]))
-        self.host.notify(M.MAV_SEVERITY_INFO, f"Mission received: {up.count - 1} items")
-        return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED))]
+        self.commit(items, kind)
+        self.host.notify(M.MAV_SEVERITY_INFO, f"{spec.name} received: {len(items)} items")
+        return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED, kind))]
+
+    def _refuse(self, up: _Upload, exc: ItemRefused, text: str) -> list[Out]:
+        """End ``up`` with the refusal's MAV_MISSION_* error and a STATUSTEXT; the stored list stays."""
+        del self._uploads[up.kind]
+        self.counters["refused"] += 1
+        self.host.notify(M.MAV_SEVERITY_WARNING, text)
+        return [(up.peer, _ack(up.source, exc.result, up.kind))]
 
     def _on_request_list(self, msg: Any, peer: Any) -> list[Out]:
         src, kind = _source(msg), _mission_type(msg)
-        if kind == MISSION:
-            return [(peer, M.MAVLink_mission_count_message(*src, len(self.items) + 1, MISSION))]
-        if kind in (FENCE, RALLY):
-            return [(peer, M.MAVLink_mission_count_message(*src, 0, kind))]
-        return [(peer, _ack(src, M.MAV_MISSION_UNSUPPORTED, kind))]
+        if kind not in KINDS:
+            return self._unsupported(src, kind, peer)
+        count = len(self.lists[kind]) + KINDS[kind].home
+        return [(peer, M.MAVLink_mission_count_message(*src, count, kind))]
 
     def _on_request(self, msg: Any, peer: Any) -> list[Out]:
         src, kind = _source(msg), _mission_type(msg)
-        if kind != MISSION:
-            return [(peer, _ack(src, M.MAV_MISSION_UNSUPPORTED, kind))]
-        if not 0 <= msg.seq <= len(self.items):
-            return [(peer, _ack(src, M.MAV_MISSION_INVALID_SEQUENCE))]
-        item = self.items[msg.seq - 1] if msg.seq else home_item(self.host.home)
+        if kind not in KINDS:
+            return self._unsupported(src, kind, peer)
+        home, items = KINDS[kind].home, self.lists[kind]
+        if not 0 <= msg.seq < len(items) + home:
+            return [(peer, _ack(src, M.MAV_MISSION_INVALID_SEQUENCE, kind))]
+        if home and msg.seq == 0:
+            item = home_item(self.host.home)
+        else:
+            item = items[msg.seq - home]
         legacy = msg.get_type() == "MISSION_REQUEST"
-        return [(peer, item.message(src, legacy, 0 < msg.seq == self.runner.seq))]
+        current = kind == MISSION and 0 < msg.seq == self.runner.seq
+        return [(peer, item.message(src, legacy, current, kind))]
 
     def _on_ack(self, msg: Any, peer: Any) -> list[Out]:
-        up = self._upload  # the end of a download needs nothing; from the uploader it cancels
-        if up is not None and (up.peer, up.source) == (peer, _source(msg)) and _mission_type(msg) == MISSION:
-            self._upload = None
+        kind = _mission_type(msg)  # the end of a download needs nothing; from the uploader it cancels
+        up = self._uploads.get(kind)
+        if up is not None and (up.peer, up.source) == (peer, _source(msg)):
+            del self._uploads[kind]
             self.counters["cancelled"] += 1
-            self.host.notify(M.MAV_SEVERITY_WARNING, "Mission upload cancelled by the sender")
+            self.host.notify(M.MAV_SEVERITY_WARNING, f"{KINDS[kind].name} upload cancelled by the sender")
         return []
 
     def _on_clear_all(self, msg: Any, peer: Any) -> list[Out]:
         src, kind = _source(msg), _mission_type(msg)
-        if kind in (FENCE, RALLY):
-            return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED, kind))]
-        if kind not in (MISSION, ALL_TYPES):
-            return [(peer, _ack(src, M.MAV_MISSION_UNSUPPORTED, kind))]
-        up = self._upload
-        if up is not None and (up.peer, up.source) != (peer, src):
+        kinds = tuple(KINDS) if kind == ALL_TYPES else (kind,)
+        if kind != ALL_TYPES and kind not in KINDS:
+            return self._unsupported(src, kind, peer)
+        if any(self._busy(k, peer, src) for k in kinds):
             return [(peer, _ack(src, M.MAV_MISSION_DENIED, kind))]
-        self._upload = None
-        self.commit(())
+        for k in kinds:
+            self._uploads.pop(k, None)
+            self.commit((), k)
         return [(peer, _ack(src, M.MAV_MISSION_ACCEPTED, kind))]
 
     def _on_set_current(self, msg: Any, peer: Any) -> list[Out]:
@@ -449,7 +553,7 @@ class Missions:
     def _request(self, up: _Upload) -> Out:
         up.requested_s = self.host.time_s
         return up.peer, M.MAVLink_mission_request_message(up.source[0], up.source[1], len(up.items),
-                                                          MISSION)
+                                                          up.kind)
 
 
 # --------------------------------------------------------------------------- the runner
@@ -713,8 +817,9 @@ def _start_rtl(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
     modes.start_rtl()
 
 
-def _start_change_speed(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
-    """DO_CHANGE_SPEED runs as the command does (it sets GDN_SPD_*)."""
+def _start_as_command(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
+    """DO_CHANGE_SPEED and DO_FENCE_ENABLE run as the commands do (they set GDN_SPD_*,
+    FENCE_ENABLE)."""
     it = run.item
     cmd = commands.Command(it.command, it.p1, it.p2, it.p3, it.p4, 0.0, 0.0, 0.0, None)
     reply = commands.dispatch(runner.host, cmd, None)
@@ -779,7 +884,8 @@ ACTIONS = {
     M.MAV_CMD_NAV_TAKEOFF: (_start_takeoff, _verify_takeoff),
     M.MAV_CMD_NAV_LAND: (_start_land, _verify_land),
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: (_start_rtl, _never),
-    M.MAV_CMD_DO_CHANGE_SPEED: (_start_change_speed, _done),
+    M.MAV_CMD_DO_CHANGE_SPEED: (_start_as_command, _done),
+    M.MAV_CMD_DO_FENCE_ENABLE: (_start_as_command, _done),
     M.MAV_CMD_CONDITION_YAW: (_start_condition_yaw, _verify_condition_yaw),
     M.MAV_CMD_CONDITION_DELAY: (_nothing, _verify_delay),
     M.MAV_CMD_CONDITION_CHANGE_ALT: (_start_change_alt, _verify_altitude),

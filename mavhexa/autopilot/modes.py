@@ -23,7 +23,10 @@ Modes (ArduCopter numbers):
   levelling and limited to ANGLE_MAX); the throttle as in STABILIZE.
 - ALT_HOLD (2): lean angles and yaw rate as in STABILIZE, the throttle a climb rate (mid-stick
   holds the altitude); the horizontal position is not held (it drifts with the wind).
-- RTL (6): climb to RTL_ALT (if lower), fly home, land, disarm.
+- RTL (6): climb to RTL_ALT (if lower), fly home or to the nearest rally point (the
+  :attr:`ModeMachine.rtl_destination` the autopilot gives, as ArduCopter's AP_Rally chooses),
+  land, disarm. The return altitude is the highest of RTL_ALT, the rally point's and the
+  current one, kept below the fence ceiling.
 - CIRCLE (7): orbit a centre CIRCLE_RADIUS ahead of where the mode starts, at CIRCLE_RATE
   (positive clockwise seen from above), nose to the centre, at the altitude it had; the rate is
   held within the horizontal speed and acceleration limits, and ramps up from rest, as
@@ -70,7 +73,7 @@ NEAR_GROUND_M = 0.5      # a target below this altitude means "on the ground"
 CLIMB_LIFTS_M_S = 0.1    # a GUIDED climb velocity above this lifts off, as a target in the air does
 LAND_FAST_ABOVE_M = 10.0  # LAND descends at the guidance speed limit above this height
 VEL_TIMEOUT_S = 3.0      # a GUIDED velocity or attitude command holds this long without a repeat
-RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of home
+RTL_HOME_M = 1.0         # RTL starts landing within this horizontal distance of its destination
 RTL_CLIMB_DONE_M = 0.2   # RTL turns for home within this of its altitude
 STICK_DEADBAND = 0.05
 ACRO_RP_RATE_RAD_S = math.radians(360.0)  # ACRO's roll and pitch rate at full stick (ArduCopter)
@@ -145,6 +148,9 @@ class NavParams(Params):
     wp_yaw_behavior: int = spec(YAW_TARGET_NOT_RTL, 0, 3,
                                 doc="heading on a go-to or waypoint without one: 0 keep, 1 face the "
                                     "target, 2 face it except in RTL, 3 along the course")
+    rally_limit_km: float = spec(0.3, 0.0, 50.0, unit="km", doc="RTL goes home instead of to a rally "
+                                                              "point farther than this; 0 = no limit")
+    rally_incl_home: int = spec(1, 0, 1, doc="1: RTL goes home when home is nearer than any rally point")
 
 
 class Target:
@@ -261,7 +267,11 @@ class ModeMachine:
         self.flying = False
         self.takeoff_active = False
         self.rtl_stage = ""  # "climb", "return" or "land" while in RTL
-        self.rtl_ceiling_m = math.inf
+        self.rtl_ceiling_m = math.inf  # RTL's highest altitude above home (the fence's), set by the autopilot
+        #: where RTL goes from a position (NED, m; the down is the rally point's altitude, or
+        #: home's); set by the autopilot, home when None
+        self.rtl_destination: Callable[[Vec3], Vec3] | None = None
+        self._rtl_to: Vec3 = home_ned_m
         self.target = Target(home_ned_m, yaw_rad)
         self.roi_ned_m: Vec3 | None = None  # where the nose points in GUIDED and AUTO
         self.face_target = False  # a position target without a heading: WP_YAW_BEHAVIOR decides
@@ -497,9 +507,13 @@ class ModeMachine:
         self._descend()
 
     def start_rtl(self) -> None:
-        """Return as RTL does: climb to RTL_ALT (if lower), fly home, land, disarm."""
+        """Return as RTL does: climb to the return altitude (if lower), fly home or to the
+        rally point, land, disarm."""
+        home = self.home_ned_m
+        self._rtl_to = to = home if self.rtl_destination is None else self.rtl_destination(self._pos)
+        alt_m = min(max(self.nav.rtl_alt_m, home[2] - to[2]), self.rtl_ceiling_m)
         self.rtl_stage = "climb"
-        self.target.pos[2] = min(self._pos[2], self.home_ned_m[2] - self.rtl_alt_m())
+        self.target.pos[2] = min(self._pos[2], home[2] - alt_m)
 
     # ------------------------------------------------------------------ stepping
 
@@ -598,10 +612,6 @@ class ModeMachine:
             self._circle_centre = (pos[0] + r * math.cos(yaw), pos[1] + r * math.sin(yaw))
             self._circle_angle = wrap_pi(yaw + math.pi) if r > 0.0 else yaw  # where it is on it
             self._circle_rate = 0.0
-
-    def rtl_alt_m(self) -> float:
-        """RTL_ALT, kept below the fence ceiling (:attr:`rtl_ceiling_m`, set by the autopilot)."""
-        return min(self.nav.rtl_alt_m, self.rtl_ceiling_m)
 
     def _descend(self) -> None:
         t, g = self.target, self.config.guidance
@@ -730,12 +740,12 @@ class ModeMachine:
         t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(a + math.pi) if r > 0.0 else wrap_pi(a), w, False
 
     def _fly_rtl(self) -> None:
-        t, home = self.target, self.home_ned_m
+        t, to = self.target, self._rtl_to
         if self.rtl_stage == "climb" and self._pos[2] <= t.pos[2] + RTL_CLIMB_DONE_M:
             self.rtl_stage = "return"
-            t.pos[0], t.pos[1] = home[0], home[1]
+            t.pos[0], t.pos[1] = to[0], to[1]
         elif self.rtl_stage == "return":
-            dist = math.hypot(self._pos[0] - home[0], self._pos[1] - home[1])
+            dist = math.hypot(self._pos[0] - to[0], self._pos[1] - to[1])
             if dist < RTL_HOME_M and math.hypot(self._vel[0], self._vel[1]) < 0.5:
                 self.rtl_stage = "land"
         if self.rtl_stage == "land":

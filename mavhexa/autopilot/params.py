@@ -6,7 +6,9 @@ is one scalar field, or one component of a vector field, found by its dotted pat
 units and documentation come from the fields' :func:`~mavhexa.params.spec` metadata; a
 ``scale`` converts SI field values into ArduPilot's units where a parameter shares an
 ArduPilot name (RTL_ALT in cm, LAND_SPEED in cm/s) and angles into degrees. A string choice
-field is an integer parameter indexing its choices.
+field is an integer parameter indexing its choices. A parameter that ArduCopter keeps as an
+integer is INT32 on the wire here too, whatever the field (RTL_ALT, LAND_SPEED, DISARM_DELAY,
+BATT_CAPACITY, BATT_LOW_TIMER): clients such as MAVSDK read those with integer calls.
 
 A change is validated twice (the parameter's range here, then the dataclass itself) and
 refused with a :class:`ParamError` whose message names the parameter; the tree is never left
@@ -99,7 +101,7 @@ class ParamDef:
     lo: float | None             # wire units
     hi: float | None
     choices: tuple[str, ...] | None
-    integer: bool
+    integer: bool                # INT32 on the wire (whole wire values only)
     doc: str
     reboot: bool = False         # stored at once, applied at the next reboot (RebootRequired)
 
@@ -124,9 +126,10 @@ def _walk(tree: Tree, path: tuple[str, ...]) -> Any:
 
 def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
            lo: float | None = None, hi: float | None = None, doc: str = "",
-           reboot: bool = False) -> ParamDef:
+           reboot: bool = False, wire_int: bool = False) -> ParamDef:
     """A ParamDef for the field at ``dotted`` ("config.smc.x.lam", "config.environment.force_ned_n[1]");
-    ``reboot``: the value is stored at once and applied at the next reboot."""
+    ``reboot``: the value is stored at once and applied at the next reboot; ``wire_int``: an
+    INT32 parameter (whole wire units) over a float field, as ArduCopter types it."""
     if len(name) > NAME_MAX:
         raise ValueError(f"parameter name {name!r} is longer than {NAME_MAX}")
     item = None
@@ -138,7 +141,7 @@ def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
     f = {x.name: x for x in dataclasses.fields(parent)}[path[-1]]
     md = f.metadata
     choices = md.get("choices")
-    integer = bool(choices) or (isinstance(f.default, int) and not isinstance(f.default, bool))
+    integer = wire_int or bool(choices) or (isinstance(f.default, int) and not isinstance(f.default, bool))
     if lo is None and md.get("lo") is not None:
         lo = md["lo"] * scale
     if hi is None and md.get("hi") is not None:
@@ -208,9 +211,9 @@ def _definitions() -> tuple[ParamDef, ...]:
     s = "settings."
     d += [define("SIM_ENGINE_FAIL", s + "faults.engine_fail_mask"),
           define("SIM_FAIL_REALLOC", s + "faults.fail_reallocate"),
-          define("RTL_ALT", s + "nav.rtl_alt_m", 100.0, "cm"),
-          define("LAND_SPEED", s + "nav.land_speed_m_s", 100.0, "cm/s"),
-          define("DISARM_DELAY", s + "nav.disarm_delay_s"),
+          define("RTL_ALT", s + "nav.rtl_alt_m", 100.0, "cm", wire_int=True),
+          define("LAND_SPEED", s + "nav.land_speed_m_s", 100.0, "cm/s", wire_int=True),
+          define("DISARM_DELAY", s + "nav.disarm_delay_s", wire_int=True),
           define("ARMING_CHECK", s + "nav.arming_check"),
           define("GUID_DIST_MAX", s + "nav.max_dist_m"),
           define("RC_OVERRIDE_TIME", s + "nav.stick_timeout_s"),
@@ -221,13 +224,20 @@ def _definitions() -> tuple[ParamDef, ...]:
           define("FS_GCS_ENABLE", s + "failsafe.gcs_enable"),
           define("FS_GCS_TIMEOUT", s + "failsafe.gcs_timeout_s"),
           define("SYSID_MYGCS", s + "failsafe.gcs_sysid"),
+          define("RALLY_LIMIT_KM", s + "nav.rally_limit_km"),
+          define("RALLY_INCL_HOME", s + "nav.rally_incl_home"),
           define("FENCE_ENABLE", s + "failsafe.fence_enable"),
+          define("FENCE_TYPE", s + "failsafe.fence_type"),
           define("FENCE_ALT_MAX", s + "failsafe.fence_alt_max_m"),
-          define("FENCE_ACTION", s + "failsafe.fence_action")]
+          define("FENCE_ALT_MIN", s + "failsafe.fence_alt_min_m"),
+          define("FENCE_RADIUS", s + "failsafe.fence_radius_m"),
+          define("FENCE_MARGIN", s + "failsafe.fence_margin_m"),
+          define("FENCE_ACTION", s + "failsafe.fence_action"),
+          define("FENCE_OPTIONS", s + "failsafe.fence_options")]
     b = s + "battery."
-    d += [define("BATT_CAPACITY", b + "capacity_mah"), define("BATT_LOW_VOLT", b + "low_volt"),
+    d += [define("BATT_CAPACITY", b + "capacity_mah", wire_int=True), define("BATT_LOW_VOLT", b + "low_volt"),
           define("BATT_LOW_MAH", b + "low_mah"), define("BATT_CRT_VOLT", b + "crit_volt"),
-          define("BATT_CRT_MAH", b + "crit_mah"), define("BATT_LOW_TIMER", b + "low_timer_s"),
+          define("BATT_CRT_MAH", b + "crit_mah"), define("BATT_LOW_TIMER", b + "low_timer_s", wire_int=True),
           define("BATT_FS_LOW_ACT", b + "low_action"), define("BATT_FS_CRT_ACT", b + "crit_action"),
           define("SIM_BATT_CELLS", b + "cells"), define("SIM_BATT_VFULL", b + "cell_full_v"),
           define("SIM_BATT_VEMPTY", b + "cell_empty_v"), define("SIM_BATT_RES", b + "resistance_ohm"),
@@ -267,7 +277,7 @@ class ParamRegistry:
             v = v[p.item]
         if p.choices:
             return float(p.choices.index(v))
-        return float(v) * p.scale
+        return float(round(v * p.scale)) if p.integer else float(v) * p.scale
 
     def values(self, tree: Tree) -> dict[str, float]:
         return {p.name: self.get(tree, p.name) for p in self.defs}
@@ -284,10 +294,13 @@ class ParamRegistry:
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
             raise ParamError(f"{name} = {value!r} refused: not a finite number")
         value = _within(p, value)
-        if p.integer:
-            if value != round(value):
-                raise ParamError(f"{name} = {value:g} refused: must be an integer")
-            new: Any = p.choices[int(round(value))] if p.choices else int(round(value))
+        if p.integer and value != round(value):
+            raise ParamError(f"{name} = {value:g} refused: must be an integer")
+        new: Any
+        if p.choices:
+            new = p.choices[int(round(value))]
+        elif p.integer and not isinstance(p.field.default, float):
+            new = int(round(value))
         else:
             new = _field_value(p, value)
         if p.item is not None:

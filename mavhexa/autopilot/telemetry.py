@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import development
 
 from mavhexa import __version__
 from mavhexa.autopilot.battery import BatteryState
+from mavhexa.autopilot.geofence import ALT_MAX, ALT_MIN, FenceStatus
 from mavhexa.autopilot.modes import STANDARD_MODE, SUPPORTED
 from mavhexa.autopilot.rc import CHANNELS, REST_US
 from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
@@ -55,7 +56,8 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT)
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
 
 #: MISSION_CURRENT.mission_mode: in AUTO, or not
 MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
@@ -112,6 +114,7 @@ class View(NamedTuple):
     accel_frd_m_s2: tuple[float, float, float] = (0.0, 0.0, -G0_M_S2)  # specific force, body
     state_healthy: bool = True         # no NaN-guard trip lately
     rotors: int = len(frame_motors(*DEFAULT_FRAME))  # the configured frame's rotor count
+    fence: FenceStatus | None = None   # None while no fence is enabled
 
 
 def _ms(v: View) -> int:
@@ -262,6 +265,19 @@ def ekf_status_report(v: View) -> Msg:
 
 def extended_sys_state(v: View) -> Msg:
     return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, v.landed_state)
+
+
+def fence_status(v: View) -> Msg | None:
+    """While a fence is enabled, as ArduPilot: the latest breach's kind (a ceiling, a floor, or
+    a boundary: the circle or a zone) and time; no avoidance, so no mitigation."""
+    f = v.fence
+    if f is None:
+        return None
+    kind = (mavlink.FENCE_BREACH_MAXALT if f.kinds & ALT_MAX else mavlink.FENCE_BREACH_MINALT
+            if f.kinds & ALT_MIN else mavlink.FENCE_BREACH_BOUNDARY if f.kinds else mavlink.FENCE_BREACH_NONE)
+    return mavlink.MAVLink_fence_status_message(int(f.breached), min(f.count, UINT16_MAX), kind,
+                                                int(f.time_s * 1000.0) & 0xFFFFFFFF,
+                                                mavlink.FENCE_MITIGATE_NONE)
 
 
 def home_position(v: View) -> Msg:
@@ -440,6 +456,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream(mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, nav_controller_output, 10.0,
            DS.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, battery_status, 1.0, DS.MAV_DATA_STREAM_EXTRA3),
+    Stream(mavlink.MAVLINK_MSG_ID_FENCE_STATUS, fence_status, 1.0, DS.MAV_DATA_STREAM_EXTRA3),
     Stream(mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, extended_sys_state, 1.0,
            DS.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, mission_current, 1.0, DS.MAV_DATA_STREAM_EXTENDED_STATUS),

@@ -248,8 +248,8 @@ def test_an_unhandled_message_is_named_once_never_silence(gcs):
     assert not any("SYSTEM_TIME" in t for t in gcs.texts())
 
 
-def test_a_refused_fence_upload_says_why(gcs):
-    [ack] = [m for m in gcs.send(gcs.tx.mission_count_encode(1, 1, 3, M.MAV_MISSION_TYPE_FENCE))
+def test_an_unknown_mission_type_says_why(gcs):
+    [ack] = [m for m in gcs.send(gcs.tx.mission_count_encode(1, 1, 3, 7))
              if m.get_type() == "MISSION_ACK"]
-    assert ack.type == M.MAV_MISSION_UNSUPPORTED
-    assert any(t.startswith("Fence upload refused") for t in gcs.texts())
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_UNSUPPORTED, 7)
+    assert "Mission type 7 is not supported" in gcs.texts()

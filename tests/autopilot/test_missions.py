@@ -47,9 +47,9 @@ def standard_mission(ap):
             item(ap, 5, M.MAV_CMD_NAV_LAND)]
 
 
-def send_upload(gcs, items, count=None):
+def send_upload(gcs, items, count=None, mission_type=0):
     """Upload by the protocol, answering every request; (final MISSION_ACK, requests seen)."""
-    replies = gcs.send(gcs.tx.mission_count_encode(1, 1, len(items) if count is None else count, 0))
+    replies = gcs.send(gcs.tx.mission_count_encode(1, 1, len(items) if count is None else count, mission_type))
     requests = []
     while True:
         msgs = [m for m in replies if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")]
@@ -60,16 +60,18 @@ def send_upload(gcs, items, count=None):
         replies = gcs.send(items[msgs[0].seq])
 
 
-def download(gcs, legacy=False):
-    count = types(gcs.send(gcs.tx.mission_request_list_encode(1, 1, 0)), "MISSION_COUNT")
+def download(gcs, legacy=False, mission_type=0):
+    count = types(gcs.send(gcs.tx.mission_request_list_encode(1, 1, mission_type)), "MISSION_COUNT")
     assert len(count) == 1
     out = []
     for seq in range(count[0].count):
         enc = gcs.tx.mission_request_encode if legacy else gcs.tx.mission_request_int_encode
-        got = [m for m in gcs.send(enc(1, 1, seq, 0)) if m.get_type() not in ("STATUSTEXT", "MISSION_CURRENT")]
+        got = [m for m in gcs.send(enc(1, 1, seq, mission_type))
+               if m.get_type() not in ("STATUSTEXT", "MISSION_CURRENT")]
         assert len(got) == 1 and got[0].get_type() == ("MISSION_ITEM" if legacy else "MISSION_ITEM_INT")
+        assert got[0].mission_type == mission_type
         out.append(got[0])
-    gcs.send(gcs.tx.mission_ack_encode(1, 1, M.MAV_MISSION_ACCEPTED, 0))
+    gcs.send(gcs.tx.mission_ack_encode(1, 1, M.MAV_MISSION_ACCEPTED, mission_type))
     return out
 
 
@@ -156,19 +158,16 @@ def test_clear_all_and_empty_uploads_leave_only_home(ap, gcs):
         assert ap.missions.runner.status().total == 65535  # MAVLink: no mission
 
 
-def test_fence_and_rally_are_empty_and_unsupported(ap, gcs):
+def test_fence_and_rally_start_empty_and_have_their_own_lists(ap, gcs):
     for kind in (M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
         count = gcs.send(gcs.tx.mission_request_list_encode(1, 1, kind))
         assert [(m.get_type(), m.count, m.mission_type) for m in count] == [("MISSION_COUNT", 0, kind)]
         acks = [gcs.send(gcs.tx.mission_count_encode(1, 1, 0, kind))[0],
                 gcs.send(gcs.tx.mission_clear_all_encode(1, 1, kind))[0],
-                gcs.send(gcs.tx.mission_count_encode(1, 1, 2, kind))[0],
-                gcs.send(gcs.tx.mission_request_int_encode(1, 1, 0, kind))[0],
-                gcs.send(item(ap, 0, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, mission_type=kind))[0]]
+                gcs.send(gcs.tx.mission_request_int_encode(1, 1, 0, kind))[0]]
         assert [(a.type, a.mission_type) for a in acks] == [
             (M.MAV_MISSION_ACCEPTED, kind), (M.MAV_MISSION_ACCEPTED, kind),
-            (M.MAV_MISSION_UNSUPPORTED, kind), (M.MAV_MISSION_UNSUPPORTED, kind),
-            (M.MAV_MISSION_UNSUPPORTED, kind)]
+            (M.MAV_MISSION_INVALID_SEQUENCE, kind)]
     assert len(download(gcs)) == 1  # the flight plan is untouched
 
 

@@ -138,6 +138,7 @@ def test_available_and_current_modes(gcs):
 def test_every_stream_encodes_in_flight():
     ap = Autopilot(tree())
     g = Gcs(ap)
+    g.set_params(FENCE_ENABLE=1)  # FENCE_STATUS streams only while a fence is enabled
     for s in STREAMS:
         if s.rate_hz > 0:
             g.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, s.msg_id, 50000)

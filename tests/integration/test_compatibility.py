@@ -6,8 +6,8 @@ The conventions the doc states in its comment above those sections:
 - a row's status is "works", "works differently" or "not supported";
 - in a "works" or "works differently" row, every ArduCopter mode named must be one the vehicle
   has (modes.SUPPORTED), every MAV_CMD one it handles (commands.supported_commands(); in a mission
-  row a mission item it flies counts too), every message one it handles (HANDLED_MESSAGES) or
-  sends (a ``MAVLink_<name>_message`` the vehicle's code builds);
+  row a mission item it flies counts too, and a fence or rally item it takes), every message one
+  it handles (HANDLED_MESSAGES) or sends (a ``MAVLink_<name>_message`` the vehicle's code builds);
 - in any row, the names after "refused:" must be modes, commands or messages the vehicle refuses
   or does not handle, after "not sent:" messages it never sends, after "absent:" parameters it
   does not have (``PREFIX_*``: none with that prefix); a clause runs to the next ";" or "(";
@@ -26,6 +26,7 @@ from pymavlink.dialects.v20 import all as every
 
 from mavhexa.autopilot.autopilot import HANDLED_MESSAGES, Autopilot
 from mavhexa.autopilot.commands import supported_commands
+from mavhexa.autopilot.geofence import FENCE_COMMANDS
 from mavhexa.autopilot.missions import COMMANDS as MISSION_ITEM_COMMANDS
 from mavhexa.autopilot.modes import SUPPORTED
 from mavhexa.autopilot.params import DEFINITIONS
@@ -43,7 +44,8 @@ MESSAGES = {k.removeprefix("MAVLINK_MSG_ID_") for k in vars(M) if k.startswith("
 
 HAS_MODES = {m.name for m in SUPPORTED}
 HAS_COMMANDS = {n.removeprefix("MAV_CMD_") for n in supported_commands()}
-HAS_ITEMS = {M.enums["MAV_CMD"][c].name.removeprefix("MAV_CMD_") for c in MISSION_ITEM_COMMANDS}
+HAS_ITEMS = {M.enums["MAV_CMD"][c].name.removeprefix("MAV_CMD_")
+             for c in (*MISSION_ITEM_COMMANDS, *FENCE_COMMANDS, M.MAV_CMD_NAV_RALLY_POINT)}
 HANDLED = set(HANDLED_MESSAGES)
 SENT = {name.upper() for path in (REPO / "mavhexa").rglob("*.py")
         for name in re.findall(r"MAVLink_([a-z0-9_]+)_message\b", path.read_text())}
@@ -145,22 +147,46 @@ def capabilities(gcs: Gcs) -> int:
     return gcs.last("AUTOPILOT_VERSION").capabilities
 
 
-def plan_upload_refused(gcs: Gcs, mission_type: int, capability: int) -> None:
-    """QGC plans it only with the capability; any tool's upload of it is refused."""
-    assert not capabilities(gcs) & capability
-    replies = gcs.send(gcs.tx.mission_count_encode(1, 1, 2, mission_type))
+def plan_upload_accepted(gcs: Gcs, mission_type: int, capability: int, items: list) -> None:
+    """QGC plans it only with the capability; items in QGC's form upload, and come back."""
+    assert capabilities(gcs) & capability
+    replies = gcs.send(gcs.tx.mission_count_encode(1, 1, len(items), mission_type))
+    for it in items:
+        [request] = [m for m in replies if m.get_type() == "MISSION_REQUEST"]
+        assert (request.seq, request.mission_type) == (it.seq, mission_type)
+        replies = gcs.send(it)
     acks = [m for m in replies if m.get_type() == "MISSION_ACK"]
-    assert [(a.type, a.mission_type) for a in acks] == [(M.MAV_MISSION_UNSUPPORTED, mission_type)]
+    assert [(a.type, a.mission_type) for a in acks] == [(M.MAV_MISSION_ACCEPTED, mission_type)]
     down = gcs.send(gcs.tx.mission_request_list_encode(1, 1, mission_type))
-    assert [m.count for m in down if m.get_type() == "MISSION_COUNT"] == [0]
+    assert [m.count for m in down if m.get_type() == "MISSION_COUNT"] == [len(items)]
+    gcs.send(gcs.tx.mission_clear_all_encode(1, 1, mission_type))
 
 
-def fence_refused(gcs: Gcs) -> None:
-    plan_upload_refused(gcs, M.MAV_MISSION_TYPE_FENCE, M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE)
+def _qgc_item(gcs: Gcs, seq: int, mission_type: int, command: int, frame: int, p1: float,
+              ne: tuple[float, float], z: float = 0.0):
+    lat = int(-35.363261e7 + ne[0] * 90.0)  # about 1 cm per degE7, near enough here
+    lon = int(149.165230e7 + ne[1] * 110.0)
+    return gcs.tx.mission_item_int_encode(1, 1, seq, frame, command, 0, 0, p1, 0, 0, 0, lat, lon, z,
+                                          mission_type)
 
 
-def rally_refused(gcs: Gcs) -> None:
-    plan_upload_refused(gcs, M.MAV_MISSION_TYPE_RALLY, M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+def fence_accepted(gcs: Gcs) -> None:
+    """QGC's GeoFenceManager: vertices and circles in MAV_FRAME_GLOBAL, param1 the vertex count
+    or the radius, the breach return point in the relative frame."""
+    f, g = M.MAV_MISSION_TYPE_FENCE, M.MAV_FRAME_GLOBAL_INT
+    items = [_qgc_item(gcs, i, f, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, g, 3, ne)
+             for i, ne in enumerate(((-50, -50), (50, 0), (-50, 50)))]
+    items += [_qgc_item(gcs, 3, f, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, g, 10.0, (0, 20)),
+              _qgc_item(gcs, 4, f, M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                        0, (0, 0), 10.0)]
+    plan_upload_accepted(gcs, f, M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE, items)
+
+
+def rally_accepted(gcs: Gcs) -> None:
+    r = M.MAV_MISSION_TYPE_RALLY
+    items = [_qgc_item(gcs, 0, r, M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0,
+                       (40, 0), 15.0)]
+    plan_upload_accepted(gcs, r, M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY, items)
 
 
 def ftp_refused(gcs: Gcs) -> None:
@@ -178,15 +204,15 @@ def logs_empty(gcs: Gcs) -> None:
 
 #: per client, a row (by a piece of its first cell), the status it keeps, and what the vehicle does
 MARKERS = [
-    ("MAVSDK", "`geofence.", "not supported", fence_refused),
-    ("MAVSDK", "upload_rally_points", "not supported", rally_refused),
+    ("MAVSDK", "`geofence.", "works", fence_accepted),
+    ("MAVSDK", "upload_rally_points", "works", rally_accepted),
     ("MAVSDK", "`ftp`", "not supported", ftp_refused),
     ("MAVSDK", "`log_files.", "works differently", logs_empty),
-    ("QGroundControl", "GeoFence", "not supported", fence_refused),
-    ("QGroundControl", "Rally", "not supported", rally_refused),
+    ("QGroundControl", "GeoFence", "works", fence_accepted),
+    ("QGroundControl", "Rally", "works", rally_accepted),
     ("QGroundControl", "Log Download", "works differently", logs_empty),
-    ("MAVProxy", "`fence", "not supported", fence_refused),
-    ("MAVProxy", "`rally", "not supported", rally_refused),
+    ("MAVProxy", "`fence", "works", fence_accepted),
+    ("MAVProxy", "`rally", "works", rally_accepted),
     ("MAVProxy", "`ftp", "not supported", ftp_refused),
     ("MAVProxy", "`log list", "works differently", logs_empty),
 ]

@@ -30,7 +30,7 @@ async def first(gen, cond, seconds):
 @contextlib.asynccontextmanager
 async def connected(vehicle):
     """A vehicle process and MAVSDK (as a ground station, as its examples connect) on it: its
-    telemetry, action and offboard plugins."""
+    telemetry, action and offboard plugins, and the system for others."""
     port = free_udp_port()
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as sdk:
@@ -38,12 +38,12 @@ async def connected(vehicle):
         vehicle("--link", f"udpout:127.0.0.1:{port}", "--speedup", str(SPEEDUP))
         system = await sdk.first_autopilot(timeout_s=timeout(15))
         assert system is not None
-        yield TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        yield TelemetryAsync(system), ActionAsync(system), OffboardAsync(system), system
 
 
 def test_mavsdk_health_arm_takeoff_goto_offboard_land(vehicle):
     async def main():
-        async with connected(vehicle) as (tel, action, offboard):
+        async with connected(vehicle) as (tel, action, offboard, _):
 
             # MAVSDK sets global-position-OK from GPS_RAW_INT and armable from SYS_STATUS, so
             # the first health with a position may predate the first SYS_STATUS it processed
@@ -120,7 +120,7 @@ def test_mavsdk_offboard_velocity_from_the_ground(vehicle):
     from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
 
     async def main():
-        async with connected(vehicle) as (tel, action, offboard):
+        async with connected(vehicle) as (tel, action, offboard, _):
             await offboard_lift_off(tel, action, offboard, offboard.set_velocity_ned,
                                     VelocityNedYaw(0.0, 0.0, 0.0, 0.0),
                                     VelocityNedYaw(0.0, 0.0, -2.0, 0.0), 4.0)
@@ -135,7 +135,7 @@ def test_mavsdk_offboard_attitude_from_the_ground(vehicle):
     from mavsdk.asyncio.plugins.offboard import Attitude
 
     async def main():
-        async with connected(vehicle) as (tel, action, offboard):
+        async with connected(vehicle) as (tel, action, offboard, _):
             await offboard_lift_off(tel, action, offboard, offboard.set_attitude,
                                     Attitude(0.0, 0.0, 0.0, 0.0), Attitude(0.0, 0.0, 0.0, 0.8), 3.0)
             for _ in range(40):
@@ -145,5 +145,63 @@ def test_mavsdk_offboard_attitude_from_the_ground(vehicle):
             assert abs(att.roll_deg - 20.0) < 2.0 and abs(att.pitch_deg) < 2.0
             assert (await tel.position()).relative_altitude_m > 2.5
             await offboard_land(tel, action, offboard)
+
+    asyncio.run(main())
+
+
+def _plan(home, north_m):
+    """A QGroundControl plan around ``home`` (lat, lon): take off to 10 m, fly ``north_m`` north,
+    RTL; an inclusion polygon 200 m square and an exclusion circle; one rally point 10 m beyond
+    the waypoint, which RTL from there takes, as it is nearer than home."""
+    def at(n, e):
+        return [home[0] + math.degrees(n / 6378137.0),
+                home[1] + math.degrees(e / (6378137.0 * math.cos(math.radians(home[0]))))]
+    square = [at(n, e) for n, e in ((-100, -100), (-100, 100), (100, 100), (100, -100))]
+    wp = at(north_m, 0)
+    items = [{"type": "SimpleItem", "command": 22, "frame": 3, "params": [0, 0, 0, None, *at(0, 0), 10],
+              "autoContinue": True, "doJumpId": 1},
+             {"type": "SimpleItem", "command": 16, "frame": 3, "params": [0, 0, 0, None, *wp, 10],
+              "autoContinue": True, "doJumpId": 2},
+             {"type": "SimpleItem", "command": 20, "frame": 2, "params": [0, 0, 0, 0, 0, 0, 0],
+              "autoContinue": True, "doJumpId": 3}]
+    return {"fileType": "Plan", "groundStation": "QGroundControl", "version": 1,
+            "mission": {"version": 2, "firmwareType": 3, "vehicleType": 2, "cruiseSpeed": 5,
+                        "hoverSpeed": 5, "plannedHomePosition": [*at(0, 0), 584], "items": items},
+            "geoFence": {"version": 2, "polygons": [{"inclusion": True, "polygon": square, "version": 1}],
+                         "circles": [{"inclusion": False, "version": 1,
+                                      "circle": {"center": at(-50, -50), "radius": 10}}]},
+            "rallyPoints": {"version": 2, "points": [[*at(north_m + 10, 0), 12]]}}
+
+
+def test_mavsdk_imports_a_plan_with_fence_and_rally_and_flies_it(vehicle):
+    """MAVSDK's mission_import: a QGC plan's mission, fence and rally points uploaded; the
+    geofence plugin reads the fence back; the mission's RTL lands at the rally point."""
+    import json
+
+    from mavsdk.asyncio.plugins.geofence import GeofenceAsync
+    from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+    from mavsdk.asyncio.plugins.param import ParamAsync
+
+    async def main():
+        async with connected(vehicle) as (tel, action, _, system):
+            raw, fence, param = MissionRawAsync(system), GeofenceAsync(system), ParamAsync(system)
+            home = await first(tel.subscribe_home(), lambda h: math.isfinite(h.latitude_deg), 15)
+            plan = await raw.import_qgroundcontrol_mission_from_string(
+                json.dumps(_plan((home.latitude_deg, home.longitude_deg), 30.0)))
+            assert (len(plan.mission_items), len(plan.geofence_items), len(plan.rally_items)) == (4, 5, 1)
+            await raw.upload_mission(plan.mission_items)
+            await raw.upload_geofence(plan.geofence_items)
+            await raw.upload_rally_points(plan.rally_items)
+            down = await fence.download_geofence()
+            assert (len(down.polygons), len(down.circles)) == (1, 1)
+            assert len(down.polygons[0].points) == 4 and down.circles[0].radius == pytest.approx(10.0)
+            await param.set_param_int("FENCE_ENABLE", 1)
+            await first(tel.subscribe_health(), lambda h: h.is_armable, 15)
+            await action.arm()
+            await raw.start_mission()
+            await first(tel.subscribe_in_air(), bool, 15)
+            await first(tel.subscribe_armed(), lambda armed: not armed, 120)
+            odo = await tel.position_velocity_ned()
+            assert math.hypot(odo.position.north_m - 40.0, odo.position.east_m) < 2.0
 
     asyncio.run(main())
