@@ -135,7 +135,7 @@ class Autopilot:
         self.rc = RcInput()
         self._vel_prev: tuple[float, float, float] | None = None  # for the accelerometer
         self._accel_ned_m_s2 = (0.0, 0.0, 0.0)
-        self._sig = self.vehicle.signals()
+        self._sig, self._sig_at_s = self.vehicle.signals(), 0.0
         self._last_setpoint: Setpoint | None = None
         self._last_bits = b""  # _last_setpoint's block, packed (_setpoint_to_fly)
         self._published = (self.modes.mode, self.modes.armed)
@@ -203,7 +203,6 @@ class Autopilot:
             out += self._guarded("in the mission protocol", self.missions.poll) or []
         due = self.telemetry.due(self.time_s)
         if due:
-            self._sig = self.vehicle.signals()
             view = self.view()
             cache: dict[int, list[Any]] = {}
             for peer, ids in due:
@@ -303,7 +302,11 @@ class Autopilot:
                                self.tree.config, self.failsafe.battery_level > 0, extra)
 
     def view(self) -> View:
-        """A snapshot for the telemetry encoders."""
+        """A snapshot for the telemetry encoders, of the vehicle as it is now (its Signals
+        are read again once the time has moved on: a REQUEST_MESSAGE between telemetry ticks
+        gets the current attitude, not the last one streamed)."""
+        if self._sig_at_s != self.time_s:
+            self._sig, self._sig_at_s = self.vehicle.signals(), self.time_s
         fs, modes = self.failsafe, self.modes
         enabled = SENSORS
         fence_on = bool(self.geofence.enabled)

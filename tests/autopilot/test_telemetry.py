@@ -2,6 +2,8 @@
 
 import math
 
+import pytest
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from pymavlink.dialects.v20 import development
 
@@ -100,8 +102,8 @@ def test_request_message_autopilot_version_capabilities(gcs):
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT  # legacy MISSION_ITEM too
-    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE  # QGC plans a fence only then
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
 
 
@@ -226,3 +228,21 @@ def test_the_log_list_is_empty_and_answered_as_ardupilot_does(gcs):
     [data] = gcs.send(gcs.tx.log_request_data_encode(1, 1, 1, 0, 90))
     assert data.get_type() == "LOG_DATA" and data.count == 0
     assert gcs.send(gcs.tx.log_erase_encode(1, 1)) == [] and gcs.send(gcs.tx.log_request_end_encode(1, 1)) == []
+
+
+def test_request_message_gets_the_attitude_of_now(gcs):
+    """Between two streamed ATTITUDEs a REQUEST_MESSAGE is answered with the attitude as it is
+    at that tick, not the last one streamed."""
+    gcs.guided_takeoff(5.0)
+    gcs.send(gcs.tx.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b100111111000,
+                                                          0, 0, -5, 0, 0, 0, 0, 0, 0, 3.0, 0))
+    gcs.run(0.5)
+    gcs.inbox.clear()
+    gcs.run(0.2, until=lambda ap: gcs.last("ATTITUDE") is not None)
+    streamed = gcs.last("ATTITUDE")
+    gcs.run(0.03)  # less than the 15 Hz period: no new ATTITUDE
+    assert gcs.last("ATTITUDE") is streamed
+    gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_ATTITUDE)
+    now = gcs.last("ATTITUDE")
+    assert now.time_boot_ms == int(gcs.ap.time_s * 1000)
+    assert now.yaw == pytest.approx(gcs.ap.yaw_rad(), abs=1e-6) and now.yaw != streamed.yaw
