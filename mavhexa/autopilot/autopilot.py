@@ -38,7 +38,7 @@ from mavhexa.autopilot.battery import Battery, shaft_power_w
 from mavhexa.autopilot.failsafe import Failsafe
 from mavhexa.autopilot.geofence import ALT_MAX, FENCE_ACTIONS, FENCE_NAMES, GIVE_UP_M, Geofence
 from mavhexa.autopilot.missions import Missions
-from mavhexa.autopilot.modes import (ATTITUDE_MODES, GuidedRequest, Mode, ModeMachine,
+from mavhexa.autopilot.modes import (ATTITUDE_MODES, GuidedRequest, Mode, ModeMachine, RtlStage,
                                      prearm_failures)
 from mavhexa.autopilot.params import ParamRegistry, ParamService, Tree
 from mavhexa.autopilot.ratelimit import TextLimiter, text_shape
@@ -576,7 +576,7 @@ class Autopilot:
         modes.rtl_ceiling_m = fence.safe_alt_max_m()
         if not (modes.armed and modes.flying and fence.enabled):
             return
-        landing = modes.mode == Mode.LAND or modes.rtl_stage == "land"
+        landing = modes.mode == Mode.LAND or modes.rtl_stage == RtlStage.LAND
         fresh, beyond_m = fence.check(self.time_s, self.position_ned_m(), self.home_ned_m, landing)
         if not fresh:
             return

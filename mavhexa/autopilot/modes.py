@@ -103,6 +103,15 @@ class Mode(IntEnum):
     GUIDED_NOGPS = 20
 
 
+class RtlStage(IntEnum):
+    """Where a return stands (RTL, or AUTO's RETURN_TO_LAUNCH and LAND items): OFF is falsy."""
+
+    OFF = 0
+    CLIMB = 1    # to the return altitude
+    RETURN = 2   # to home or the rally point
+    LAND = 3     # the descent
+
+
 SUPPORTED: tuple[Mode, ...] = (Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD, Mode.GUIDED, Mode.LOITER,
                                Mode.POSHOLD, Mode.RTL, Mode.CIRCLE, Mode.LAND, Mode.BRAKE,
                                Mode.AUTO, Mode.GUIDED_NOGPS)
@@ -266,7 +275,7 @@ class ModeMachine:
         self.armed = False
         self.flying = False
         self.takeoff_active = False
-        self.rtl_stage = ""  # "climb", "return" or "land" while in RTL
+        self.rtl_stage = RtlStage.OFF
         self.rtl_ceiling_m = math.inf  # RTL's highest altitude above home (the fence's), set by the autopilot
         #: where RTL goes from a position (NED, m; the down is the rally point's altitude, or
         #: home's); set by the autopilot, home when None
@@ -311,7 +320,7 @@ class ModeMachine:
             return mavlink.MAV_LANDED_STATE_ON_GROUND
         if self.takeoff_active:
             return mavlink.MAV_LANDED_STATE_TAKEOFF
-        if self.mode == Mode.LAND or self.rtl_stage == "land":
+        if self.mode == Mode.LAND or self.rtl_stage == RtlStage.LAND:
             return mavlink.MAV_LANDED_STATE_LANDING
         return mavlink.MAV_LANDED_STATE_IN_AIR
 
@@ -351,7 +360,7 @@ class ModeMachine:
         if self.flying and not self._on_ground and not force:
             return mavlink.MAV_RESULT_FAILED, "Disarm refused: flying (force with 21196)"
         self.armed = self.flying = self.takeoff_active = False
-        self.rtl_stage = ""
+        self.rtl_stage = RtlStage.OFF
         if self.mode == Mode.AUTO and self.auto is not None:
             self.auto.exit(self)
         self.notify(mavlink.MAV_SEVERITY_INFO, "Disarming motors" + (f": {reason}" if reason else ""))
@@ -473,7 +482,7 @@ class ModeMachine:
 
     def climb_to(self, z_ned_m: float) -> None:
         """Take off to ``z_ned_m`` (NED, m) from the ground, or climb to it in the air (never down)."""
-        self.rtl_stage = ""
+        self.rtl_stage = RtlStage.OFF
         if not self.flying:
             self._lift_off(z_ned_m)
         elif z_ned_m < self.target.pos[2]:
@@ -482,14 +491,14 @@ class ModeMachine:
 
     def change_altitude(self, z_ned_m: float) -> None:
         """Climb or descend to ``z_ned_m`` (NED, m), horizontally where the target is."""
-        self.rtl_stage = ""
+        self.rtl_stage = RtlStage.OFF
         self.target.stop_carrots()
         self.target.pos[2] = z_ned_m
 
     def fly_to(self, pos_ned_m: Vec3, yaw_rad: float | None = None) -> None:
         """Fly to a position (NED, m) and hold there, at heading ``yaw_rad`` (rad), or None: as
         WP_YAW_BEHAVIOR says."""
-        self.rtl_stage = ""
+        self.rtl_stage = RtlStage.OFF
         self.face_target = yaw_rad is None
         self.target.hold(pos_ned_m, self.target.yaw if yaw_rad is None else wrap_pi(yaw_rad))
 
@@ -503,7 +512,7 @@ class ModeMachine:
         """Descend here as LAND does; the vehicle disarms on touchdown."""
         t = self.target
         t.hold((t.pos[0], t.pos[1], self._pos[2]), t.yaw)
-        self.rtl_stage = "land"
+        self.rtl_stage = RtlStage.LAND
         self._descend()
 
     def start_rtl(self) -> None:
@@ -512,7 +521,7 @@ class ModeMachine:
         home = self.home_ned_m
         self._rtl_to = to = home if self.rtl_destination is None else self.rtl_destination(self._pos)
         alt_m = min(max(self.nav.rtl_alt_m, home[2] - to[2]), self.rtl_ceiling_m)
-        self.rtl_stage = "climb"
+        self.rtl_stage = RtlStage.CLIMB
         self.target.pos[2] = min(self._pos[2], home[2] - alt_m)
 
     # ------------------------------------------------------------------ stepping
@@ -559,7 +568,7 @@ class ModeMachine:
     def _auto_yaw(self, pos_ned_m: Vec3) -> None:
         """WP_YAW_BEHAVIOR for a target without a heading (GUIDED, AUTO, RTL's return)."""
         behavior = self.nav.wp_yaw_behavior
-        rtl = self.rtl_stage == "return"
+        rtl = self.rtl_stage == RtlStage.RETURN
         if behavior == YAW_NEVER or not (rtl or (self.face_target and self.mode in ROI_MODES)):
             return
         if rtl and behavior == YAW_TARGET_NOT_RTL:
@@ -583,7 +592,7 @@ class ModeMachine:
             self.notify(mavlink.MAV_SEVERITY_INFO, "Landed")
             if self.mode == Mode.AUTO and self.auto is not None:
                 self.auto.landed(self)
-            if self.mode in (Mode.LAND, Mode.RTL) or self.rtl_stage == "land":
+            if self.mode in (Mode.LAND, Mode.RTL) or self.rtl_stage == RtlStage.LAND:
                 self.disarm(False, "landed")
 
     # ------------------------------------------------------------------ per-mode logic
@@ -591,7 +600,7 @@ class ModeMachine:
     def _enter(self, mode: Mode) -> None:
         g = self.config.guidance
         leaving_auto = self.mode == Mode.AUTO
-        self.mode, self.rtl_stage, self.takeoff_active = mode, "", False
+        self.mode, self.rtl_stage, self.takeoff_active = mode, RtlStage.OFF, False
         self.roi_ned_m, self.face_target = None, False  # as ArduCopter: the mode's default heading
         if leaving_auto and self.auto is not None:
             self.auto.exit(self)
@@ -620,33 +629,44 @@ class ModeMachine:
         t.vel[2] = g.speed_down_max_m_s if height > LAND_FAST_ABOVE_M else self.nav.land_speed_m_s
 
     def _update_mode(self, dt_s: float) -> None:
-        mode, t = self.mode, self.target
-        if mode in ATTITUDE_MODES and t.attitude is not None:
+        """The current mode's step (:data:`MODE_STEPS`)."""
+        step = MODE_STEPS.get(self.mode)
+        if step is not None:
+            step(self, dt_s)
+
+    def _step_guided(self, dt_s: float) -> None:
+        """GUIDED and GUIDED_NOGPS: an attitude target levels off after VEL_TIMEOUT_S without a
+        repeat (rates alone are integrated into it); velocity carrots stop likewise."""
+        t = self.target
+        if t.attitude is not None:
             if self._now_s > self._vel_until_s and (t.attitude != (0.0, 0.0) or t.thrust is not None
                                                     or t.carrot[2] or t.yaw_carrot):
                 self._level_off()
-            elif self._attitude_rates is not None:  # rates only: integrated into the attitude
+            elif self._attitude_rates is not None:
                 lim = self.config.guidance.tilt_max_rad
                 t.attitude = tuple(min(max(a + r * dt_s, -lim), lim)
                                    for a, r in zip(t.attitude, self._attitude_rates))
-        elif mode == Mode.GUIDED:
-            if self._now_s > self._vel_until_s and (any(t.carrot) or t.yaw_carrot):
-                t.stop_carrots()
-        elif mode in STICK_MODES:
-            self._fly_sticks(dt_s)
-        elif mode == Mode.CIRCLE:
-            if self.flying:
-                self._fly_circle(dt_s)
-        elif mode == Mode.LAND:
-            if self.flying:
-                self._descend()
-        elif mode == Mode.RTL and self.flying:
+        elif self.mode == Mode.GUIDED and self._now_s > self._vel_until_s and (any(t.carrot) or t.yaw_carrot):
+            t.stop_carrots()
+
+    def _step_circle(self, dt_s: float) -> None:
+        if self.flying:
+            self._fly_circle(dt_s)
+
+    def _step_land(self, dt_s: float) -> None:
+        if self.flying:
+            self._descend()
+
+    def _step_rtl(self, dt_s: float) -> None:
+        if self.flying:
             self._fly_rtl()
-        elif mode == Mode.AUTO:
-            if self.auto is not None:
-                self.auto.step(self, dt_s)
-            if self.rtl_stage and self.flying:
-                self._fly_rtl()
+
+    def _step_auto(self, dt_s: float) -> None:
+        """The navigator's item; its RETURN_TO_LAUNCH or LAND flies as RTL does."""
+        if self.auto is not None:
+            self.auto.step(self, dt_s)
+        if self.rtl_stage and self.flying:
+            self._fly_rtl()
 
     def _fly_sticks(self, dt_s: float) -> None:
         g, t = self.config.guidance, self.target
@@ -741,15 +761,23 @@ class ModeMachine:
 
     def _fly_rtl(self) -> None:
         t, to = self.target, self._rtl_to
-        if self.rtl_stage == "climb" and self._pos[2] <= t.pos[2] + RTL_CLIMB_DONE_M:
-            self.rtl_stage = "return"
+        if self.rtl_stage == RtlStage.CLIMB and self._pos[2] <= t.pos[2] + RTL_CLIMB_DONE_M:
+            self.rtl_stage = RtlStage.RETURN
             t.pos[0], t.pos[1] = to[0], to[1]
-        elif self.rtl_stage == "return":
+        elif self.rtl_stage == RtlStage.RETURN:
             dist = math.hypot(self._pos[0] - to[0], self._pos[1] - to[1])
             if dist < RTL_HOME_M and math.hypot(self._vel[0], self._vel[1]) < 0.5:
-                self.rtl_stage = "land"
-        if self.rtl_stage == "land":
+                self.rtl_stage = RtlStage.LAND
+        if self.rtl_stage == RtlStage.LAND:
             self._descend()
+
+
+#: each mode's step (BRAKE holds its stopping point: nothing to step)
+MODE_STEPS: dict[Mode, Callable[[ModeMachine, float], None]] = {
+    Mode.GUIDED: ModeMachine._step_guided, Mode.GUIDED_NOGPS: ModeMachine._step_guided,
+    **{m: ModeMachine._fly_sticks for m in STICK_MODES},
+    Mode.CIRCLE: ModeMachine._step_circle, Mode.LAND: ModeMachine._step_land,
+    Mode.RTL: ModeMachine._step_rtl, Mode.AUTO: ModeMachine._step_auto}
 
 
 def prearm_failures(mode: int, on_ground: bool, healthy: bool, config: Config,

@@ -14,6 +14,7 @@ from ground_tools.mission import fly, upload
 from ground_tools.missionfile import Mission, item_int
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.autopilot.missions import ITEM_TIMEOUT_S, MAX_ITEMS, RETRIES, WP_RADIUS_M
+from mavhexa.autopilot.modes import RtlStage
 from mavhexa.frames import geodetic_from_ned, wrap_pi
 from mavhexa.testing import LockstepSim
 from tests.autopilot.conftest import Gcs, tree
@@ -686,7 +687,7 @@ def test_a_guided_goto_faces_its_target_and_rtl_keeps_the_heading(ap, gcs):
     gcs.run(15.0)
     assert abs(wrap_pi(ap.yaw_rad() + math.pi / 2)) < math.radians(3)
     assert gcs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == 0
-    gcs.run(15.0, until=lambda a: a.modes.rtl_stage == "land")
+    gcs.run(15.0, until=lambda a: a.modes.rtl_stage == RtlStage.LAND)
     assert abs(wrap_pi(ap.yaw_rad() + math.pi / 2)) < math.radians(3)  # 2: not in RTL
 
 
