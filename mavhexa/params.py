@@ -131,6 +131,11 @@ def _convert(hint: Any, f: dataclasses.Field, value: Any, key: str, base: Any) -
     return check_value(f, value, key)
 
 
+FORCE_LIMIT_N = 1000.0     # |component| of a disturbance force
+MOMENT_LIMIT_NM = 100.0    # |component| of a disturbance moment
+WIND_LIMIT_M_S = 100.0     # |component| of a scripted wind
+
+
 def vector3(value: tuple[float, ...], key: str, limit: float) -> tuple[float, float, float]:
     """Validate a finite 3-vector with |component| <= limit."""
     if len(value) != 3 or not all(math.isfinite(v) and abs(v) <= limit for v in value):
@@ -301,7 +306,7 @@ class Disturbance(Params):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        limit = 1000.0 if self.target == "force" else 100.0
+        limit = FORCE_LIMIT_N if self.target == "force" else MOMENT_LIMIT_NM
         object.__setattr__(self, "vector_ned", vector3(self.vector_ned, "vector_ned", limit))
 
 
@@ -316,9 +321,9 @@ class ProfilePoint(Params):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "force_ned_n", vector3(self.force_ned_n, "force_ned_n", 1000.0))
-        object.__setattr__(self, "moment_ned_nm", vector3(self.moment_ned_nm, "moment_ned_nm", 100.0))
-        object.__setattr__(self, "wind_ned_m_s", vector3(self.wind_ned_m_s, "wind_ned_m_s", 100.0))
+        object.__setattr__(self, "force_ned_n", vector3(self.force_ned_n, "force_ned_n", FORCE_LIMIT_N))
+        object.__setattr__(self, "moment_ned_nm", vector3(self.moment_ned_nm, "moment_ned_nm", MOMENT_LIMIT_NM))
+        object.__setattr__(self, "wind_ned_m_s", vector3(self.wind_ned_m_s, "wind_ned_m_s", WIND_LIMIT_M_S))
 
 
 @dataclass(frozen=True)
@@ -343,8 +348,8 @@ class EnvironmentParams(Params):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "force_ned_n", vector3(self.force_ned_n, "force_ned_n", 1000.0))
-        object.__setattr__(self, "moment_ned_nm", vector3(self.moment_ned_nm, "moment_ned_nm", 100.0))
+        object.__setattr__(self, "force_ned_n", vector3(self.force_ned_n, "force_ned_n", FORCE_LIMIT_N))
+        object.__setattr__(self, "moment_ned_nm", vector3(self.moment_ned_nm, "moment_ned_nm", MOMENT_LIMIT_NM))
         times = [p.t_s for p in self.profile]
         if times != sorted(times):
             raise ConfigError("profile knots must be in increasing t_s")

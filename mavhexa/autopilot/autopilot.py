@@ -51,7 +51,7 @@ from mavhexa.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.link.signing import Signing, apply_setup_signing
 from mavhexa.model.environment import Environment
 from mavhexa.model.motors import frame_name
-from mavhexa.model.rotors import thrust_n
+from mavhexa.model.rotors import max_thrust_n
 from mavhexa.params import Disturbance
 from mavhexa.vehicle import Setpoint, Vehicle
 
@@ -524,7 +524,7 @@ class Autopilot:
         self.battery.params = s.battery
         a = tree.config.airframe
         self._kq = a.kq_nm_per_rad2_s2
-        self._thrust_max_n = thrust_n(a, tree.config.rotor.omega_max_rad_s, len(a.motors))
+        self._thrust_max_n = max_thrust_n(tree.config)
         if old is None or s.faults != old.settings.faults:
             mask, rotors = s.faults.engine_fail_mask, len(tree.config.airframe.motors)
             self.vehicle.fail_rotors([i for i in range(rotors) if mask >> i & 1],  # bits beyond: none

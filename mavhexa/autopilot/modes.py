@@ -57,7 +57,7 @@ from typing import Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.frames import wrap_pi
-from mavhexa.model.rotors import thrust_n
+from mavhexa.model.rotors import max_thrust_n, thrust_n
 from mavhexa.params import Config, Params, spec
 from mavhexa.vehicle import Setpoint
 
@@ -733,8 +733,8 @@ class ModeMachine:
     def throttle_to_thrust(self, throttle: float) -> float:
         """ArduCopter's manual throttle curve: 0..1 of the stick to 0..1 of the rotors' maximum
         thrust, mid-stick giving the hover thrust (MOT_THST_HOVER, here from the airframe)."""
-        a, rotor = self.config.airframe, self.config.rotor
-        hover = a.mass_kg * a.gravity_m_s2 / thrust_n(a, rotor.omega_max_rad_s, len(a.motors))
+        a = self.config.airframe
+        hover = a.mass_kg * a.gravity_m_s2 / max_thrust_n(self.config)
         hover = min(max(hover, HOVER_THROTTLE_RANGE[0]), HOVER_THROTTLE_RANGE[1])
         if throttle <= 0.5:
             return 2.0 * throttle * hover
@@ -792,7 +792,7 @@ def prearm_failures(mode: int, on_ground: bool, healthy: bool, config: Config,
         out.append("State not healthy (NaN guard)")
     a, r = config.airframe, config.rotor
     weight, rotors = a.mass_kg * a.gravity_m_s2, len(a.motors)
-    max_thrust = thrust_n(a, r.omega_max_rad_s, rotors)
+    max_thrust = max_thrust_n(config)
     if max_thrust < 1.2 * weight:
         out.append(f"Thrust/weight {max_thrust / weight:.2f} < 1.2")
     if thrust_n(a, r.omega_min_rad_s, rotors) >= weight:

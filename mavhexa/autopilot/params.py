@@ -35,7 +35,7 @@ from mavhexa.autopilot.battery import BatteryParams
 from mavhexa.autopilot.failsafe import FailsafeParams
 from mavhexa.autopilot.modes import NavParams
 from mavhexa.model.motors import MAX_ROTORS
-from mavhexa.params import Config, ConfigError, Params, read_toml, spec
+from mavhexa.params import FORCE_LIMIT_N, MOMENT_LIMIT_NM, Config, ConfigError, Params, read_toml, spec
 
 NAME_MAX = 16
 DEG = 180.0 / math.pi
@@ -201,13 +201,13 @@ def _definitions() -> tuple[ParamDef, ...]:
           define("SIM_WIND_UP", e + "wind_up_m_s"),
           define("SIM_WIND_TURB", e + "turbulence_w20_m_s", doc="Dryden W20; 0 = no turbulence"),
           define("SIM_TURB_VMIN", e + "turbulence_min_airspeed_m_s")]
-    # the limits mirror EnvironmentParams' vector3 checks, which stay the authority
+    # the limits are EnvironmentParams' own vector3 checks
     for i, axis in enumerate("NED"):
-        d.append(define(f"SIM_DIST_F{axis}", f"{e}force_ned_n[{i}]", unit="N", lo=-1000.0, hi=1000.0,
-                        doc=f"constant disturbance force, {axis} component"))
+        d.append(define(f"SIM_DIST_F{axis}", f"{e}force_ned_n[{i}]", unit="N", lo=-FORCE_LIMIT_N,
+                        hi=FORCE_LIMIT_N, doc=f"constant disturbance force, {axis} component"))
     for i, axis in enumerate("NED"):
-        d.append(define(f"SIM_DIST_M{axis}", f"{e}moment_ned_nm[{i}]", unit="N m", lo=-100.0, hi=100.0,
-                        doc=f"constant disturbance moment about the {axis} axis"))
+        d.append(define(f"SIM_DIST_M{axis}", f"{e}moment_ned_nm[{i}]", unit="N m", lo=-MOMENT_LIMIT_NM,
+                        hi=MOMENT_LIMIT_NM, doc=f"constant disturbance moment about the {axis} axis"))
     s = "settings."
     d += [define("SIM_ENGINE_FAIL", s + "faults.engine_fail_mask"),
           define("SIM_FAIL_REALLOC", s + "faults.fail_reallocate"),

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from mavhexa.model.motors import CCW, CW, HEXA_PLUS, Motor  # noqa: F401  (re-exported)
-from mavhexa.params import Airframe
+from mavhexa.params import Airframe, Config
 
 
 def allocation_matrix(airframe: Airframe, motors: tuple[Motor, ...] = HEXA_PLUS) -> np.ndarray:
@@ -53,6 +53,12 @@ def paper_allocation_matrix(airframe: Airframe) -> np.ndarray:
 def thrust_n(airframe: Airframe, omega_rad_s: float, n_rotors: int = len(HEXA_PLUS)) -> float:
     """Total thrust of n rotors all turning at ``omega_rad_s``, N."""
     return n_rotors * airframe.kt_n_per_rad2_s2 * omega_rad_s ** 2
+
+
+def max_thrust_n(config: Config) -> float:
+    """Total thrust (N) of the configured frame's rotors all at SIM_MOT_WMAX."""
+    a = config.airframe
+    return thrust_n(a, config.rotor.omega_max_rad_s, len(a.motors))
 
 
 def hover_speed_rad_s(airframe: Airframe, n_rotors: int = 6) -> float:
