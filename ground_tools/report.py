@@ -96,6 +96,7 @@ def read_tlog(path: str | Path) -> Flight:
             named[m.name] = m.value
             if len(named) == len(SIGNALS) and m.name == SIGNALS[-1]:
                 f.ctl.add(m.time_boot_ms / 1e3, *(named[n] for n in SIGNALS))
+    conn.close()
     if f.sysid is None or not f.pos.t:
         raise ValueError(f"{path}: no vehicle position in this log")
     return f

@@ -121,6 +121,7 @@ def tlog_kill(fly_s: float = 1.5, speedup: float = 10.0) -> dict:
             bad += msg.get_type() == "BAD_DATA"
             if msg.get_type() == "ATTITUDE":
                 last_ms = max(last_ms, msg.time_boot_ms)
+        log.close()
     return {"messages": count, "bad_records": bad, "bytes": size,
             "client_newest_s": newest_ms / 1000.0, "tlog_newest_s": last_ms / 1000.0,
             "ok": bad == 0 and count > 0 and last_ms >= newest_ms - 1000}

@@ -36,7 +36,7 @@ from pymavlink.dialects.v20.development import MAVLINK_MSG_ID_CURRENT_MODE as CU
 from mavhexa.autopilot import commands
 from mavhexa.autopilot.battery import Battery, shaft_power_w
 from mavhexa.autopilot.failsafe import Failsafe
-from mavhexa.autopilot.geofence import ALT_MAX, FENCE_ACTIONS, FENCE_NAMES, GIVE_UP_M, Geofence
+from mavhexa.autopilot.geofence import ALT_MAX, FENCE_ACTIONS, GIVE_UP_M, Geofence, fence_names
 from mavhexa.autopilot.missions import Missions
 from mavhexa.autopilot.modes import (ATTITUDE_MODES, GuidedRequest, Mode, ModeMachine, RtlStage,
                                      prearm_failures)
@@ -580,11 +580,9 @@ class Autopilot:
         fresh, beyond_m = fence.check(self.time_s, self.position_ned_m(), self.home_ned_m, landing)
         if not fresh:
             return
-        names = ", ".join(FENCE_NAMES[k] for k in sorted(FENCE_NAMES) if fresh & k)
         action = self.tree.settings.failsafe.fence_action
         mode = Mode.LAND if action and beyond_m > GIVE_UP_M else FENCE_ACTIONS.get(action)
-        self.notify(mavlink.MAV_SEVERITY_CRITICAL if mode else mavlink.MAV_SEVERITY_WARNING,
-                    f"Fence breached: {names}" + (f", {beyond_m:.0f} m out" if beyond_m >= 1.0 else ""))
+        self.notify(mavlink.MAV_SEVERITY_NOTICE, f"{fence_names(fresh)} breached")  # ArduPilot's words
         if mode is not None and modes.mode != Mode.LAND and modes.mode != mode:
             modes.set_mode(mode)
 

@@ -49,6 +49,13 @@ FENCE_COMMANDS = frozenset((RETURN_POINT, POLYGON_INCLUSION, POLYGON_EXCLUSION, 
 VERTICES_MAX = 255    # ArduPilot stores a polygon's vertex count in a byte
 
 
+def fence_names(kinds: int) -> str:
+    """ArduPilot's words for FENCE_TYPE bits: "Polygon fence", "Max Alt and Polygon fences"."""
+    names = [FENCE_NAMES[k] for k in sorted(FENCE_NAMES) if kinds & k]
+    text = names[-1] if len(names) < 2 else ", ".join(names[:-1]) + " and " + names[-1]
+    return text + (" fences" if len(names) > 1 else " fence")
+
+
 class Zone(NamedTuple):
     """An inclusion or exclusion zone in NE metres from the origin: a polygon (``vertices``) or
     a circle (``centre``, ``radius_m``)."""
@@ -279,7 +286,7 @@ class Geofence:
         breaching = self.outside(pos_ned_m, home_ned_m)
         breaching.pop(ALT_MIN, None)  # on the ground, below the floor: the floor waits for the climb
         if breaching:
-            out.append("Vehicle breaching " + ", ".join(FENCE_NAMES[k] for k in sorted(breaching)) + " fence")
+            out.append("Vehicle breaching " + fence_names(sum(breaching)))
         return out
 
     def allows(self, pos_ned_m: Vec3, home_ned_m: Vec3) -> bool:

@@ -62,7 +62,7 @@ def test_altitude_fence(gcs):
                                                           0b110111111000, 0, 0, -30, 0, 0, 0, 0, 0, 0, 0, 0))
     msgs = gcs.run(8.0)
     assert gcs.ap.modes.mode == Mode.RTL
-    assert "Fence breached: Max Alt" in gcs.texts()
+    assert "Max Alt fence breached" in gcs.texts()
     health = [m.onboard_control_sensors_health for m in msgs if m.get_type() == "SYS_STATUS"]
     assert any(not h & mavlink.MAV_SYS_STATUS_GEOFENCE for h in health)
     gcs.run(60.0, until=lambda ap: not ap.modes.armed)

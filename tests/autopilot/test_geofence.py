@@ -57,6 +57,12 @@ def fly_until(gcs, seconds, until, push=None):
 # --------------------------------------------------------------------------- geometry
 
 
+def test_fence_names_are_ardupilots():
+    assert geofence.fence_names(geofence.POLYGON) == "Polygon fence"
+    assert geofence.fence_names(geofence.ALT_MAX | geofence.POLYGON) == "Max Alt and Polygon fences"
+    assert geofence.fence_names(15) == "Max Alt, Circle, Polygon and Min Alt fences"
+
+
 def test_inside_polygon_and_signed_distances():
     assert inside_polygon((0.0, 0.0), SQUARE) and not inside_polygon((25.0, 0.0), SQUARE)
     concave = ((0.0, 0.0), (0.0, 30.0), (30.0, 30.0), (30.0, 20.0), (10.0, 20.0), (10.0, 0.0))
@@ -166,7 +172,7 @@ def test_leaving_an_inclusion_polygon_is_a_breach_and_rtl_brings_it_back(ap, gcs
     gcs.guided_takeoff(10.0)
     assert fly_until(gcs, 20.0, lambda ap: ap.modes.mode == Mode.RTL, lambda: velocity(gcs, 4.0, 0.0))
     assert -ap.position_ned_m()[0] < -19.0  # left through the north edge
-    assert "Fence breached: Polygon" in gcs.texts()
+    assert "Polygon fence breached" in gcs.texts()
     gcs.run(1.1)
     status = gcs.last("FENCE_STATUS")
     assert status.breach_type == M.FENCE_BREACH_BOUNDARY and status.breach_count == 1
@@ -181,12 +187,12 @@ def test_an_exclusion_circle_and_the_home_circle(ap, gcs):
     gcs.set_params(FENCE_ENABLE=1, FENCE_TYPE=4 | 2, FENCE_RADIUS=30, FENCE_ACTION=4)  # BRAKE
     gcs.guided_takeoff(5.0)
     assert fly_until(gcs, 20.0, lambda ap: ap.modes.mode == Mode.BRAKE, lambda: velocity(gcs, 3.0, 0.0))
-    assert 9.5 < ap.position_ned_m()[0] < 11.0 and "Fence breached: Polygon" in gcs.texts()
+    assert 9.5 < ap.position_ned_m()[0] < 11.0 and "Polygon fence breached" in gcs.texts()
     gcs.run(3.0)
     gcs.command(M.MAV_CMD_DO_SET_MODE, 1, Mode.GUIDED)
     assert fly_until(gcs, 30.0, lambda ap: ap.modes.mode == Mode.BRAKE, lambda: velocity(gcs, 0.0, -3.0))
     assert math.hypot(*ap.position_ned_m()[:2]) == pytest.approx(30.0, abs=1.0)
-    assert "Fence breached: Circle" in gcs.texts()
+    assert "Circle fence breached" in gcs.texts()
 
 
 def test_report_only_and_the_backup_ceiling(ap, gcs):
@@ -195,8 +201,7 @@ def test_report_only_and_the_backup_ceiling(ap, gcs):
     gcs.guided_takeoff(10.0)
     fly_until(gcs, 30.0, lambda ap: -ap.position_ned_m()[2] > 34.0, lambda: velocity(gcs, 0.0, 0.0, -3.0))
     assert gcs.ap.modes.mode == Mode.GUIDED
-    breaches = [t for t in gcs.texts() if t.startswith("Fence breached: Max Alt")]
-    assert breaches == ["Fence breached: Max Alt", "Fence breached: Max Alt, 20 m out"]  # and 20 m higher
+    assert gcs.texts().count("Max Alt fence breached") == 2  # at 12 m, and again 20 m higher
     assert ap.geofence.count == 2
 
 
@@ -209,7 +214,7 @@ def test_beyond_the_give_up_distance_the_action_is_land(ap, gcs):
     assert gcs.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_ACCEPTED
     gcs.run(0.1)
     assert ap.modes.mode == Mode.LAND
-    assert any(t in gcs.texts() for t in ("Fence breached: Circle, 109 m out", "Fence breached: Circle, 110 m out"))
+    assert "Circle fence breached" in gcs.texts() and ap.geofence.count == 1
 
 
 def test_arming_and_guided_targets_against_the_fence(ap, gcs):

@@ -1,6 +1,6 @@
 """Real vehicles (``python -m mavhexa`` subprocesses) and real clients over 127.0.0.1.
 
-Every wait is bounded; MAVHEXA_TEST_TIMEOUT_FACTOR scales them for slow machines. Vehicle
+Every wait is bounded; MAVHEXA_TIMEOUT_FACTOR scales them for slow machines. Vehicle
 processes are always stopped by the fixture, whatever the test did.
 """
 
@@ -19,14 +19,15 @@ import pytest
 
 from pymavlink import mavutil
 
+from tests.timing import TIMEOUT_FACTOR
+
 REPO = Path(__file__).resolve().parents[2]
-FACTOR = float(os.environ.get("MAVHEXA_TEST_TIMEOUT_FACTOR", "1"))
 SPEEDUP = 10
 
 
 def timeout(seconds: float) -> float:
     """A wall-clock timeout scaled for slow machines."""
-    return seconds * FACTOR
+    return seconds * TIMEOUT_FACTOR
 
 
 class VehicleProcess:
@@ -58,8 +59,15 @@ class VehicleProcess:
         return self.proc.returncode, self.stderr()
 
     def stderr(self) -> str:
+        """What it wrote to stderr so far; once it has exited, the file is closed and kept as text."""
+        if self._err.closed:
+            return self._text
         self._err.seek(0)
-        return self._err.read()
+        text = self._err.read()
+        if self.proc.poll() is not None:
+            self._text = text
+            self._err.close()
+        return text
 
 
 @pytest.fixture

@@ -58,6 +58,7 @@ def test_signals_shut_down_cleanly_and_flush_the_tlog(vehicle, client, tmp_path,
     while (m := tlog.recv_match()) is not None:
         seen.add((m.get_srcSystem(), m.get_type()))
         stamps.append(m._timestamp)
+    tlog.close()
     assert (1, "HEARTBEAT") in seen and (1, "COMMAND_ACK") in seen and (255, "COMMAND_LONG") in seen
     assert stamps == sorted(stamps)
     assert stamps[-1] - stamps[0] > 2.5  # simulation time: 3 s in a fraction of a second

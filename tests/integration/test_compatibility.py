@@ -6,7 +6,7 @@ The conventions the doc states in its comment above those sections:
 - a row's status is "works", "works differently" or "not supported";
 - in a "works" or "works differently" row, every ArduCopter mode named must be one the vehicle
   has (modes.SUPPORTED), every MAV_CMD one it handles (commands.supported_commands(); in a mission
-  row a mission item it flies counts too, and a fence or rally item it takes), every message one
+  row, or a fence or rally row, a mission, fence or rally item it takes counts too), every message one
   it handles (HANDLED_MESSAGES) or sends (a ``MAVLink_<name>_message`` the vehicle's code builds);
 - in any row, the names after "refused:" must be modes, commands or messages the vehicle refuses
   or does not handle, after "not sent:" messages it never sends, after "absent:" parameters it
@@ -97,7 +97,7 @@ def test_a_row_names_only_what_the_vehicle_has(client, feature, status, notes):
     notes = QUOTED.sub('""', notes)
     if status in ("works", "works differently"):
         outside = CLAUSE.sub(";", notes)
-        mission_row = bool(re.search(r"mission|\bwp\b|Plan view", feature))
+        mission_row = bool(re.search(r"mission|\bwp\b|Plan view|fence|rally", feature))
         for name in names(outside):
             if name.endswith("*"):
                 continue
@@ -211,8 +211,8 @@ MARKERS = [
     ("QGroundControl", "GeoFence", "works", fence_accepted),
     ("QGroundControl", "Rally", "works", rally_accepted),
     ("QGroundControl", "Log Download", "works differently", logs_empty),
-    ("MAVProxy", "`fence", "works", fence_accepted),
-    ("MAVProxy", "`rally", "works", rally_accepted),
+    ("MAVProxy", "`fence load", "works", fence_accepted),
+    ("MAVProxy", "`rally list`, `rally load", "works", rally_accepted),
     ("MAVProxy", "`ftp", "not supported", ftp_refused),
     ("MAVProxy", "`log list", "works differently", logs_empty),
 ]

@@ -190,6 +190,7 @@ def test_full_disk_keeps_whole_records_and_resumes_when_space_is_freed(small_dis
     while (msg := tlog.recv_match()) is not None:
         assert msg.get_type() == "STATUSTEXT"
         count += 1
+    tlog.close()
     assert count == len(feed.accepted)
 
 

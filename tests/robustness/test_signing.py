@@ -151,6 +151,7 @@ def test_pymavlink_with_the_key_is_obeyed_others_are_refused_and_counted(tmp_pat
     while (m := tlog.recv_match()) is not None:
         types.add(m.get_type())
         assert not m.get_msgbuf()[2] & M.MAVLINK_IFLAG_SIGNED, "signatures stay out of the tlog"
+    tlog.close()
     assert "COMMAND_LONG" in types and "SETUP_SIGNING" not in types
 
 

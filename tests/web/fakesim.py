@@ -13,7 +13,6 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
-import os
 import threading
 from collections.abc import Callable
 
@@ -23,8 +22,8 @@ from mavhexa.model.environment import Environment
 from mavhexa.params import Config, ConfigError, Disturbance
 from mavhexa.vehicle import Setpoint, Signals, Vehicle
 from mavhexa.web import Dashboard
+from tests.timing import TIMEOUT_FACTOR
 
-TIMEOUT_FACTOR = float(os.environ.get("MAVHEXA_TIMEOUT_FACTOR", "1"))  # slow machines: raise it
 HOVER_NED_M = (0.0, 0.0, -10.0)
 YAW_STEP_RAD = math.radians(30.0)
 YAW_STEP_PERIOD_S = 20.0       # yaw 0 for the first half of each period, 30 deg for the second

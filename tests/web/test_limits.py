@@ -226,12 +226,19 @@ class Child:
         self.proc.stdin.write("quit\n")
         self.proc.stdin.close()
         stderr = self.proc.stderr.read()
-        return self.proc.wait(T), stderr
+        code = self.proc.wait(T)
+        self._close()
+        return code, stderr
 
     def kill(self) -> None:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait(T)
+        self._close()
+
+    def _close(self) -> None:
+        for pipe in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            pipe.close()
 
 
 def test_idle_connections_cannot_use_up_the_vehicles_file_descriptors():
