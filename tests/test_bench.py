@@ -37,6 +37,7 @@ def quick() -> dict:
     return json.loads(out.stdout)
 
 
+@pytest.mark.slow
 def test_quick_json_has_every_figure_positive_and_finite(quick):
     assert isinstance(quick["jit"], bool)
     assert isinstance(quick["python"], str) and quick["python"].startswith("3.")
@@ -49,6 +50,7 @@ def test_quick_json_has_every_figure_positive_and_finite(quick):
     assert "first_tick_cold_s" not in quick and "process_error" not in quick
 
 
+@pytest.mark.slow
 def test_quick_json_has_the_batch_at_every_n(quick):
     for key, sizes in (("batch_vehicle_steps_per_s", BATCH_N),
                        ("batch_vehicle_steps_per_s_plain", BATCH_N_PLAIN)):
@@ -57,6 +59,7 @@ def test_quick_json_has_the_batch_at_every_n(quick):
             assert positive(value), (key, n, value)
 
 
+@pytest.mark.slow
 def test_table_and_no_process():
     out = run_bench("--quick", "--no-process")
     assert out.returncode == 0, out.stderr

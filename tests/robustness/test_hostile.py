@@ -29,6 +29,7 @@ def entry(report, name: str) -> dict:
     return e
 
 
+@pytest.mark.slow
 def test_every_finding_has_a_scenario_and_none_failed(report):
     assert set(hostile.ORDER) <= set(report)
     assert report["scenarios"] == len(hostile.ORDER) == 9
@@ -37,6 +38,7 @@ def test_every_finding_has_a_scenario_and_none_failed(report):
     assert all(keys <= set(report[n]) for n in hostile.ORDER)
 
 
+@pytest.mark.slow
 def test_1_setup_signing_beyond_48_bits_is_refused_and_the_vehicle_goes_on(report):
     e = entry(report, "setup_signing_48bit")
     assert "not from a trusted link" in e["stranger_text"]
@@ -46,6 +48,7 @@ def test_1_setup_signing_beyond_48_bits_is_refused_and_the_vehicle_goes_on(repor
     assert e["vehicle_exit_status"] == 0 and e["vehicle_tracebacks"] == 0
 
 
+@pytest.mark.slow
 def test_2_a_stranger_cannot_lock_the_owner_out(report):
     e = entry(report, "setup_signing_lockout")
     assert e["stranger_refused"] == e["stranger_attempts"] == 7
@@ -54,6 +57,7 @@ def test_2_a_stranger_cannot_lock_the_owner_out(report):
     assert e["key_set_over_trusted_link"] and e["cleared_over_trusted_link"]
 
 
+@pytest.mark.slow
 def test_3_write_failures_are_told_block_arming_and_recover(report):
     e = entry(report, "write_failures")
     if e["disk"].startswith("tmpfs"):
@@ -79,6 +83,7 @@ def test_3_write_failures_are_told_block_arming_and_recover(report):
     assert folder["arm_after_recovery"] == M.MAV_RESULT_ACCEPTED
 
 
+@pytest.mark.slow
 def test_4_strangers_never_push_the_gcs_off_its_link(report):
     e = entry(report, "peer_table")
     variants = {v["variant"]: v for v in e["variants"]}
@@ -95,6 +100,7 @@ def test_4_strangers_never_push_the_gcs_off_its_link(report):
     assert variants["valid signed"]["refused_counted"]["errors_count2"] > 0
 
 
+@pytest.mark.slow
 def test_5_only_sysid_mygcs_keeps_the_gcs_failsafe_quiet(report):
     e = entry(report, "gcs_failsafe_sysid")
     dead = e["qgc_dies"]
@@ -105,6 +111,7 @@ def test_5_only_sysid_mygcs_keeps_the_gcs_failsafe_quiet(report):
     assert script["then_script_stops"]["mode"] == "RTL"
 
 
+@pytest.mark.slow
 def test_6_texts_a_peer_triggers_are_rate_limited_and_every_request_answered(report):
     e = entry(report, "statustext_flood")
     assert e["command_acks"] == 2000 and 1 <= e["operator_warnings"] <= 3
@@ -114,6 +121,7 @@ def test_6_texts_a_peer_triggers_are_rate_limited_and_every_request_answered(rep
     assert e["operator_unknown_texts"] <= ratelimit.BURST + ratelimit.RATE_HZ * e["unknown_s"] + 1
 
 
+@pytest.mark.slow
 def test_7_a_param_set_flood_is_saved_whole_and_newest(report):
     e = entry(report, "param_save_load")
     saved, plain = e["with_params"], e["without_params"]
@@ -125,6 +133,7 @@ def test_7_a_param_set_flood_is_saved_whole_and_newest(report):
         assert isinstance(run["late_fraction"], float)  # a figure, not a check
 
 
+@pytest.mark.slow
 def test_8_every_parameter_at_its_limits_survives_a_restart(report):
     e = entry(report, "param_file_roundtrip")
     assert e["mismatches"] == 0
@@ -136,6 +145,7 @@ def test_8_every_parameter_at_its_limits_survives_a_restart(report):
     assert e["last_exit_status"] == 0
 
 
+@pytest.mark.slow
 def test_9_the_dashboard_survives_huge_numbers_and_idle_connections(report):
     e = entry(report, "dashboard")
     assert e["huge_number_reply"]["type"] == "error" and e["connection_kept"]
@@ -145,6 +155,7 @@ def test_9_the_dashboard_survives_huge_numbers_and_idle_connections(report):
     assert not e["overflow_error_logged"] and not e["too_many_open_files_logged"]
 
 
+@pytest.mark.slow
 def test_the_report_summary_counts_the_scenarios(report):
     from ground_tools.robustness.cli import summary
     s = summary({"hostile": report})

@@ -98,6 +98,7 @@ def acked(peer: RawPeer, command: int, seconds: float = 2.0) -> bool:
     return peer.wait("COMMAND_ACK", lambda a: a.command == command, seconds) is not None
 
 
+@pytest.mark.slow
 def test_pymavlink_with_the_key_is_obeyed_others_are_refused_and_counted(tmp_path):
     key_file = tmp_path / "signing.key"
     key_file.write_text(KEY.hex() + "\n")
