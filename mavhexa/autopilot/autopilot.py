@@ -272,6 +272,15 @@ class Autopilot:
 
     # ------------------------------------------------------------------ state for others
 
+    @property
+    def settings(self):
+        """The autopilot's settings in force (AutopilotSettings)."""
+        return self.tree.settings
+
+    def run_command(self, cmd: commands.Command) -> commands.Reply:
+        """Run a command as a COMMAND_LONG from no peer would run (a mission's DO items)."""
+        return commands.dispatch(self, cmd, None)
+
     def signals(self):
         """The vehicle's Signals after the latest tick."""
         return self.vehicle.signals()

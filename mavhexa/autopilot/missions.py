@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -58,8 +58,8 @@ from mavhexa.autopilot.telemetry import (MISSION_MODE_ACTIVE, MISSION_MODE_SUSPE
 from mavhexa.frames import wrap_pi
 
 if TYPE_CHECKING:
-    from mavhexa.autopilot.autopilot import Autopilot
     from mavhexa.autopilot.modes import ModeMachine
+    from mavhexa.autopilot.params import AutopilotSettings
 
 M = mavlink
 Out = tuple[Any, Any]  # (peer, message)
@@ -147,6 +147,29 @@ def item_position_ned(item: MissionItem, default_ned_m: Vec3, origin, home) -> V
             default_ned_m[2] if keep_z else ned[2])
 
 
+class MissionHost(Protocol):
+    """What the mission protocol and the runner use of the vehicle (the Autopilot is one):
+    the time, where home and the origin are (geodetic (lat, lon deg, alt m AMSL); home also in
+    NED, m), the settings, the modes to fly, the fence to give its zones, a GUIDED target, a
+    command run as COMMAND_LONG would run it, and a STATUSTEXT."""
+
+    time_s: float
+    origin: tuple[float, float, float]
+    home: tuple[float, float, float]
+    home_ned_m: Vec3
+    modes: ModeMachine
+    geofence: geofence.Geofence
+
+    @property
+    def settings(self) -> AutopilotSettings: ...
+
+    def guided(self, req: GuidedRequest) -> tuple[int, str]: ...
+
+    def run_command(self, cmd: commands.Command) -> commands.Reply: ...
+
+    def notify(self, severity: int, text: str) -> None: ...
+
+
 class ItemRefused(ValueError):
     """An item the vehicle will not fly: ``result`` is the MAV_MISSION_* error, the message why."""
 
@@ -227,7 +250,7 @@ def check_item(item: MissionItem) -> None:
             raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude must be finite")
 
 
-def check_flight(item: MissionItem, host: Autopilot) -> None:
+def check_flight(item: MissionItem, host: MissionHost) -> None:
     """Raise ItemRefused if a positional ``item`` cannot be flown from here: a takeoff altitude
     outside TAKEOFF_MIN_M..TAKEOFF_MAX_M above home, a target under the ground or beyond
     GUID_DIST_MAX from home (judged when the item starts: home may move)."""
@@ -246,7 +269,7 @@ def check_flight(item: MissionItem, host: Autopilot) -> None:
     elif ned[2] > 0.0:
         raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude below the ground")
     dist = math.dist(ned, home_ned)
-    limit = host.tree.settings.nav.max_dist_m
+    limit = host.settings.nav.max_dist_m
     if dist > limit:
         raise ItemRefused(M.MAV_MISSION_INVALID, f"{dist:.0f} m from home is beyond GUID_DIST_MAX "
                           f"{limit:.0f} m")
@@ -328,7 +351,7 @@ class Missions:
     """The mission protocol for the mission, the fence and the rally points; ``runner`` flies
     the mission. Each list has its own upload, so a fence may follow a mission at once."""
 
-    def __init__(self, host: Autopilot) -> None:
+    def __init__(self, host: MissionHost) -> None:
         self.host = host
         self.lists: dict[int, tuple[MissionItem, ...]] = {kind: () for kind in KINDS}
         self.runner = MissionRunner(host)
@@ -580,7 +603,7 @@ class MissionRunner:
     item 1 after it completed). Every item completes before the next starts.
     """
 
-    def __init__(self, host: Autopilot) -> None:
+    def __init__(self, host: MissionHost) -> None:
         self.host = host
         self.items: tuple[MissionItem, ...] = ()
         self.seq = 0
@@ -822,7 +845,7 @@ def _start_as_command(runner: MissionRunner, modes: ModeMachine, run: _Run) -> N
     FENCE_ENABLE)."""
     it = run.item
     cmd = commands.Command(it.command, it.p1, it.p2, it.p3, it.p4, 0.0, 0.0, 0.0, None)
-    reply = commands.dispatch(runner.host, cmd, None)
+    reply = runner.host.run_command(cmd)
     if reply.result != M.MAV_RESULT_ACCEPTED:
         runner.host.notify(M.MAV_SEVERITY_WARNING, f"Mission item {it.seq}: {reply.text}")
 

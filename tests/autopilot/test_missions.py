@@ -14,7 +14,7 @@ from ground_tools.mission import fly, upload
 from ground_tools.missionfile import Mission, item_int
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.autopilot.missions import ITEM_TIMEOUT_S, MAX_ITEMS, RETRIES, WP_RADIUS_M
-from mavhexa.autopilot.modes import RtlStage
+from mavhexa.autopilot.modes import ModeMachine, RtlStage
 from mavhexa.frames import geodetic_from_ned, wrap_pi
 from mavhexa.testing import LockstepSim
 from tests.autopilot.conftest import Gcs, tree
@@ -699,3 +699,55 @@ def test_condition_change_alt_and_a_relative_yaw_of_3_as_in_dronekits_mpmission(
     log, _ = reached_log(gcs, 40.0, until=lambda a: a.missions.runner.state == M.MISSION_STATE_COMPLETE)
     assert [seq for _, seq, _, _ in log] == [1, 2, 3]
     assert abs(-ap.position_ned_m()[2] - 14.0) < 0.6 and abs(wrap_pi(ap.yaw_rad() - math.pi / 2)) < math.radians(3)
+
+
+# --------------------------------------------------------------------------- the narrow host
+
+
+class NarrowHost:
+    """Only what :class:`~mavhexa.autopilot.missions.MissionHost` lists: the mission protocol
+    needs no more of the vehicle."""
+
+    def __init__(self) -> None:
+        from mavhexa.autopilot.geofence import Geofence
+        from mavhexa.autopilot.params import AutopilotSettings, Tree
+
+        self.time_s, self.home_ned_m = 0.0, (0.0, 0.0, 0.0)
+        self.origin = self.home = (-35.0, 149.0, 500.0)
+        self.settings = AutopilotSettings()
+        self.modes = ModeMachine(self.settings.nav, Tree().config, self.home_ned_m, 0.0, self.notify)
+        self.geofence = Geofence(self.settings.failsafe)
+        self.texts: list[str] = []
+
+    def guided(self, req):
+        return M.MAV_RESULT_FAILED, "needs GUIDED"
+
+    def run_command(self, cmd):
+        raise AssertionError("no command in this test")
+
+    def notify(self, severity, text):
+        self.texts.append(text)
+
+
+def test_missions_need_only_the_narrow_host():
+    from mavhexa.autopilot.missions import MissionHost, Missions
+
+    host = NarrowHost()
+    assert all(hasattr(host, name) for name in MissionHost.__annotations__) and hasattr(host, "settings")
+    missions = Missions(host)  # type: ignore[arg-type]
+    tx, rx = M.MAVLink(None, 255, 190), M.MAVLink(None, 255, 190)
+
+    def send(msg):
+        [parsed] = rx.parse_buffer(msg.pack(tx))
+        return [m for _, m in missions.handle(parsed, "gcs")]
+
+    ap_like = type("Origin", (), {"origin": host.origin, "sysid": 1})()
+    fence = [item(ap_like, 0, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, (50, 0, 0, 0), (0.0, 0.0),
+                  frame=M.MAV_FRAME_GLOBAL_INT, mission_type=M.MAV_MISSION_TYPE_FENCE)]
+    [request] = send(tx.mission_count_encode(1, 1, 1, M.MAV_MISSION_TYPE_FENCE))
+    assert request.get_type() == "MISSION_REQUEST" and request.seq == 0
+    [ack] = send(fence[0])
+    assert ack.type == M.MAV_MISSION_ACCEPTED and host.geofence.zones[0].radius_m == 50.0
+    [count] = send(tx.mission_request_list_encode(1, 1, 0))
+    assert count.count == 1  # home alone
+    assert host.texts == ["Fence received: 1 items"]
