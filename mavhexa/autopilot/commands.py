@@ -1,6 +1,7 @@
 """COMMAND_LONG / COMMAND_INT: one dispatch table, one handler per MAV_CMD, every one ACKed.
 
-A handler gets the autopilot, the normalised :class:`Command` and the sender, and returns a
+A handler gets the vehicle (a :class:`CommandHost`: the Autopilot, seen through only what the
+handlers use), the normalised :class:`Command` and the sender, and returns a
 :class:`Reply`: the MAV_RESULT, an optional STATUSTEXT explaining a refusal, and messages to
 send to the sender after the ACK (REQUEST_MESSAGE). An unknown command is answered
 MAV_RESULT_UNSUPPORTED. Handlers are idempotent where a client may repeat a command (MAVSDK
@@ -16,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from pymavlink.dialects.v20 import development
@@ -26,7 +27,13 @@ from mavhexa.autopilot.setpoints import SetpointRefused, global_position_ned
 from mavhexa.autopilot.telemetry import BY_ID
 
 if TYPE_CHECKING:
-    from mavhexa.autopilot.autopilot import Autopilot
+    from mavhexa.autopilot.geofence import Geofence
+    from mavhexa.autopilot.missions import Missions
+    from mavhexa.autopilot.modes import ModeMachine
+    from mavhexa.autopilot.telemetry import Telemetry, View
+
+Geo = tuple[float, float, float]
+Vec3 = tuple[float, float, float]
 
 ACCEPTED, DENIED, FAILED, UNSUPPORTED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
                                          mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED)
@@ -68,6 +75,33 @@ class Command:
                    msg.param6, msg.param7, None, msg.confirmation)
 
 
+class CommandHost(Protocol):
+    """What the command handlers use of the vehicle (the Autopilot is one): its time, origin and
+    home (geodetic: lat, lon deg, alt m AMSL), where it is (NED m, heading rad), the modes, the
+    mission runner, the fence, the telemetry schedule and its snapshot, and the actions: arm, a
+    mode, a GUIDED target, a parameter, home, a reboot, the banner."""
+
+    time_s: float
+    origin: Geo
+    home: Geo
+    modes: ModeMachine
+    missions: Missions
+    geofence: Geofence
+    telemetry: Telemetry
+
+    def position_ned_m(self) -> Vec3: ...
+    def yaw_rad(self) -> float: ...
+    def geodetic(self, pos_ned_m: Vec3) -> Geo: ...
+    def view(self) -> View: ...
+    def arm(self, force: bool) -> tuple[int, str]: ...
+    def set_mode(self, number: int) -> tuple[int, str]: ...
+    def guided(self, req: GuidedRequest) -> tuple[int, str]: ...
+    def set_param(self, name: str, value: float, persist: bool = False) -> tuple[int, str]: ...
+    def set_home(self, home_ned_m: Vec3 | None) -> tuple[int, str]: ...
+    def reboot(self) -> None: ...
+    def banner_messages(self) -> list[Any]: ...
+
+
 @dataclass
 class Reply:
     """A handler's answer: MAV_RESULT, a reason for a STATUSTEXT, messages to follow the ACK."""
@@ -77,7 +111,7 @@ class Reply:
     follow: list[Any] = field(default_factory=list)
 
 
-Handler = Callable[["Autopilot", Command, Any], Reply]
+Handler = Callable[[CommandHost, Command, Any], Reply]
 TABLE: dict[int, Handler] = {}
 
 
@@ -89,7 +123,7 @@ def handles(*commands: int) -> Callable[[Handler], Handler]:
     return register
 
 
-def dispatch(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def dispatch(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """Run the command's handler (UNSUPPORTED if there is none)."""
     handler = TABLE.get(cmd.command)
     if handler is None:
@@ -108,7 +142,7 @@ def _finite(*values: float) -> bool:
 
 
 @handles(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)
-def arm_disarm(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def arm_disarm(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     force = cmd.p2 in FORCE_MAGIC
     if cmd.p1 == 1.0:
         return Reply(*ap.arm(force))
@@ -118,14 +152,14 @@ def arm_disarm(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_SET_MODE)
-def do_set_mode(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_set_mode(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     if not _finite(cmd.p1, cmd.p2) or not int(cmd.p1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return Reply(DENIED, "DO_SET_MODE: only custom modes (base_mode with CUSTOM_MODE_ENABLED)")
     return Reply(*ap.set_mode(int(cmd.p2)))
 
 
 @handles(mavlink.MAV_CMD_DO_SET_STANDARD_MODE)
-def do_set_standard_mode(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_set_standard_mode(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     mode = FROM_STANDARD.get(int(cmd.p1)) if _finite(cmd.p1) else None
     if mode is None:
         return Reply(DENIED, f"Standard mode {cmd.p1:g} not supported")
@@ -133,7 +167,7 @@ def do_set_standard_mode(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_NAV_TAKEOFF)
-def nav_takeoff(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def nav_takeoff(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     alt = cmd.z
     if cmd.frame == mavlink.MAV_FRAME_LOCAL_OFFSET_NED:
         alt = -alt
@@ -141,12 +175,12 @@ def nav_takeoff(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_NAV_LAND)
-def nav_land(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def nav_land(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     return Reply(*ap.set_mode(Mode.LAND))
 
 
 @handles(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-def nav_rtl(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def nav_rtl(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     return Reply(*ap.set_mode(Mode.RTL))
 
 
@@ -163,7 +197,7 @@ def yaw_target_rad(angle_deg: float, direction: float, relative: float, yaw_rad:
 
 
 @handles(mavlink.MAV_CMD_CONDITION_YAW)
-def condition_yaw(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def condition_yaw(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 angle (deg), param2 rate (ignored: the guidance yaw limits apply), param3
     direction -1 CCW / 1 CW (relative turns), param4 1 relative / 0 absolute."""
     if not _finite(cmd.p1, cmd.p3, cmd.p4) or not 0.0 <= cmd.p1 <= 360.0:
@@ -174,7 +208,7 @@ def condition_yaw(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_FENCE_ENABLE)
-def do_fence_enable(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_fence_enable(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 0 disables the fence, 1 enables it (FENCE_ENABLE, not stored), 2 disables the
     floor only, as ArduPilot (MAVProxy's ``fence enable``, ``fence disable``)."""
     if cmd.p1 not in (0.0, 1.0, 2.0):
@@ -186,7 +220,7 @@ def do_fence_enable(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_CHANGE_SPEED)
-def do_change_speed(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_change_speed(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 0/1 horizontal, 2 climb, 3 descent; param2 m/s (<= 0: no change)."""
     if not _finite(cmd.p1, cmd.p2) or int(cmd.p1) not in SPEED_PARAMS:
         return Reply(DENIED, "DO_CHANGE_SPEED: speed type must be 0..3")
@@ -196,7 +230,7 @@ def do_change_speed(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_REPOSITION)
-def do_reposition(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_reposition(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """Fly to lat/lon/alt in GUIDED (param2 bit 1: switch to GUIDED first). NaN / INT32_MAX
     keep the current horizontal position or altitude; yaw (param4) is ignored, as ArduPilot does."""
     if not ap.modes.armed or not ap.modes.flying:
@@ -223,7 +257,7 @@ def do_reposition(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
     return Reply(*ap.guided(req))
 
 
-def roi_ned_m(ap: Autopilot, frame: int | None, lat_deg: float, lon_deg: float,
+def roi_ned_m(ap: CommandHost, frame: int | None, lat_deg: float, lon_deg: float,
               alt_m: float) -> tuple[float, float, float] | None:
     """A region of interest in NED (m), or None for "no ROI" (latitude, longitude and altitude
     all 0, as ArduPilot reads it). COMMAND_LONG's altitude is above home. SetpointRefused if
@@ -236,7 +270,7 @@ def roi_ned_m(ap: Autopilot, frame: int | None, lat_deg: float, lon_deg: float,
 
 
 @handles(mavlink.MAV_CMD_DO_SET_ROI, mavlink.MAV_CMD_DO_SET_ROI_LOCATION)
-def do_set_roi(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_set_roi(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """Point the nose at lat/lon (param5/6; the altitude, param7, changes nothing: no gimbal)
     in GUIDED and AUTO; all zero clears it. DO_SET_ROI's param1 (the ROI mode) must be 0 or
     MAV_ROI_LOCATION: the location decides, as DroneKit's ``set_roi`` sends 0."""
@@ -250,13 +284,13 @@ def do_set_roi(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_SET_ROI_NONE)
-def do_set_roi_none(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_set_roi_none(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     ap.modes.set_roi(None)
     return Reply(ACCEPTED)
 
 
 @handles(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN)
-def reboot(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def reboot(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 1: reboot the autopilot (disarmed only), as ArduPilot SITL does: silence for a
     moment, then a fresh start with the stored parameters. Shutting down is not simulated."""
     if cmd.p1 != 1.0:
@@ -268,7 +302,7 @@ def reboot(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_SET_HOME)
-def do_set_home(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_set_home(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 1: here; else lat/lon/alt (AMSL for COMMAND_LONG, as ArduPilot reads it)."""
     if cmd.p1 == 1.0:
         return Reply(*ap.set_home(None))
@@ -284,7 +318,7 @@ def do_set_home(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_MISSION_START)
-def mission_start(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def mission_start(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 first item (0: resume, or from 1 after a completed mission); param2 (last item)
     is ignored. Armed: switches to AUTO and flies."""
     if not _finite(cmd.p1):
@@ -293,7 +327,7 @@ def mission_start(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
-def do_set_mission_current(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def do_set_mission_current(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 item (-1: keep the current one), param2 1 resets a completed mission."""
     if not _finite(cmd.p1, cmd.p2) or cmd.p1 < -1:
         return Reply(DENIED, "DO_SET_MISSION_CURRENT: item must be -1 or a mission item")
@@ -309,7 +343,7 @@ def do_set_mission_current(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
-def set_message_interval(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def set_message_interval(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 message id, param2 interval in us (-1 off, 0 default)."""
     if not _finite(cmd.p1, cmd.p2):
         return Reply(DENIED)
@@ -323,7 +357,7 @@ def set_message_interval(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL)
-def get_message_interval(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def get_message_interval(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     msg_id = int(cmd.p1) if _finite(cmd.p1) else -1
     interval = ap.telemetry.interval_s(peer, msg_id)
     if interval is None:
@@ -333,7 +367,7 @@ def get_message_interval(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_REQUEST_MESSAGE)
-def request_message(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def request_message(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """param1 message id (AVAILABLE_MODES: param2 the 1-based mode index, 0 all)."""
     if not _finite(cmd.p1):
         return Reply(DENIED)
@@ -347,13 +381,13 @@ def request_message(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
 
 
 @handles(mavlink.MAV_CMD_DO_SEND_BANNER)
-def send_banner(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def send_banner(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     """The firmware and frame texts, to the sender (MAVProxy's and Mission Planner's request)."""
     return Reply(ACCEPTED, follow=ap.banner_messages())
 
 
 @handles(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
-def request_autopilot_capabilities(ap: Autopilot, cmd: Command, peer: Any) -> Reply:
+def request_autopilot_capabilities(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
     return Reply(ACCEPTED, follow=ap.telemetry.encode(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, ap.view()))
 
 

@@ -330,3 +330,16 @@ def test_reboot_goes_silent_then_starts_afresh_with_the_stored_parameters(gcs):
     assert s.nav.rtl_alt_m == 25.0  # a PARAM_SET is stored
     assert ap.tree.config.guidance.speed_xy_max_m_s != 3.0  # DO_CHANGE_SPEED is not
     assert s.failsafe.gcs_enable == 0  # a change that was not stored is gone
+
+
+def test_handlers_use_only_the_command_host():
+    """Every ``ap.NAME`` the handlers read is a member of CommandHost."""
+    import inspect
+    import re
+
+    from mavhexa.autopilot import commands
+
+    members = set(commands.CommandHost.__annotations__) | {
+        n for n, v in vars(commands.CommandHost).items() if callable(v) and not n.startswith("_")}
+    used = set(re.findall(r"\bap\.([a-z_]+)", inspect.getsource(commands)))
+    assert used and used <= members, used - members
