@@ -1,8 +1,8 @@
-"""Control messages from the page: validation (pure) and their effect on a SimControl.
+"""Control messages from the page: validation (pure) and their effect on a Simulator.
 
 :func:`parse_control` turns one websocket text message into a typed request or raises
 :class:`ControlError` with the reason to send back. :func:`apply_control` carries a valid
-request out on a :class:`~mavhexa.web.simcontrol.SimControl` and returns the reply. No
+request out on a :class:`~mavhexa.web.simulator.Simulator` and returns the reply. No
 sockets and no clock here; docs/dashboard.md lists the messages.
 
 Parameter values are checked for type and finiteness here; each parameter's own range is
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from mavhexa.model.motors import MAX_ROTORS
-from mavhexa.web.simcontrol import SimControl
+from mavhexa.web.simulator import Simulator
 
 MAX_MESSAGE_BYTES = 2048         # larger text messages get an error frame (the link goes on)
 MAX_PARAM_NAMES = 64             # names in one get_params request
@@ -232,7 +232,7 @@ def request_type(request: Request) -> str:
             SetRate: "set_rate"}[type(request)]
 
 
-def apply_control(request: Request, sim: SimControl, set_rate: Callable[[float], None],
+def apply_control(request: Request, sim: Simulator, set_rate: Callable[[float], None],
                   mid: int | str | None = None) -> dict:
     """Carry out ``request`` on ``sim`` (``set_rate`` changes the frame rate); the reply."""
     kind = request_type(request)
@@ -263,7 +263,7 @@ def apply_control(request: Request, sim: SimControl, set_rate: Callable[[float],
     return {"type": "ack", "id": mid, "request": kind, "action": request.action}
 
 
-def handle_text(data: str | bytes, sim: SimControl, set_rate: Callable[[float], None]) -> dict:
+def handle_text(data: str | bytes, sim: Simulator, set_rate: Callable[[float], None]) -> dict:
     """Validate and carry out one incoming message; the reply to send (ack, params or error)."""
     mid, kind = None, None
     try:

@@ -1,6 +1,6 @@
 """The dashboard server: the page over HTTP and frames over a websocket, on one port.
 
-The thin asyncio shell around :mod:`mavhexa.web.frames` (what is sent),
+The thin asyncio shell around :mod:`mavhexa.web.messages` (what is sent),
 :mod:`mavhexa.web.controls` (what is accepted) and :mod:`mavhexa.web.access` (who may
 connect). The runtime calls :meth:`Dashboard.publish` on every physics tick; it never
 awaits and does nothing until a frame is due in simulation time. Each client has its own
@@ -35,8 +35,8 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 from websockets.protocol import State
 
-from mavhexa.web import access, controls, frames
-from mavhexa.web.simcontrol import SimControl
+from mavhexa.web import access, controls, messages
+from mavhexa.web.simulator import Simulator
 
 log = logging.getLogger(__name__)
 
@@ -185,7 +185,7 @@ class Dashboard:
     tick, ``await stop()`` at the end. ``rate_hz`` is frames per second of simulation time.
     """
 
-    def __init__(self, sim: SimControl, host: str = "127.0.0.1", port: int = 8765,
+    def __init__(self, sim: Simulator, host: str = "127.0.0.1", port: int = 8765,
                  token: str | None = None, rate_hz: float = 50.0) -> None:
         access.check_bind(host, token)
         self.sim, self.host, self.port, self.token = sim, host, port, token or None
@@ -276,7 +276,7 @@ class Dashboard:
         if not self._clients:
             return
         self.frames_built += 1
-        data = frames.encode(frames.build_frame(self.sim.signals(), self.sim.status(),
+        data = messages.encode(messages.build_frame(self.sim.signals(), self.sim.status(),
                                                 self.frames_built, 1.0 / period))
         for client in self._clients:
             client.offer_frame(data)
@@ -304,13 +304,13 @@ class Dashboard:
     # ------------------------------------------------------------------ events
 
     def _broadcast(self, message: dict) -> None:
-        data = frames.encode(message)
+        data = messages.encode(message)
         for client in self._clients:
             client.offer_event(data)
 
     def _on_param(self, name: str, value: float) -> None:
         if self._server is not None:
-            self._broadcast(frames.param_message(name, float(value)))
+            self._broadcast(messages.param_message(name, float(value)))
 
     async def _status_forever(self) -> None:
         """While no frames flow (paused, stopped clock), send the status every STATUS_EVERY_S."""
@@ -318,7 +318,7 @@ class Dashboard:
             await asyncio.sleep(STATUS_EVERY_S)
             if self._clients and self.frames_built == self._frames_at_status:
                 try:
-                    self._broadcast(frames.status_message(self.sim.status()))
+                    self._broadcast(messages.status_message(self.sim.status()))
                 except Exception as exc:  # a broken status() must not end the heartbeat
                     self._errors.error("dashboard: sim.status() failed", exc)
             self._frames_at_status = self.frames_built
@@ -348,13 +348,13 @@ class Dashboard:
             await ws.close(1013, "too many dashboard clients")
             return
         client = _Client(ws)
-        client.offer_event(frames.encode(frames.hello_message(
+        client.offer_event(messages.encode(messages.hello_message(
             self.rate_hz, controls.MAX_MESSAGE_BYTES, self.sim.rotor_count())))
         self._clients.append(client)
         sender = asyncio.create_task(client.send_forever())
         try:
             async for message in ws:
-                client.offer_event(frames.encode(self._reply(message)))
+                client.offer_event(messages.encode(self._reply(message)))
         except ConnectionClosed:
             pass
         finally:

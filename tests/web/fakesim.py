@@ -1,4 +1,4 @@
-"""A small stand-in for the vehicle runtime: a real Vehicle + Environment behind SimControl.
+"""A small stand-in for the vehicle runtime: a real Vehicle + Environment behind Simulator.
 
 :class:`FakeSim` flies a :class:`mavhexa.vehicle.Vehicle` hovering at 10 m with a yaw step
 every 10 s, in a real :class:`mavhexa.model.environment.Environment`, and maps the nine
@@ -47,7 +47,7 @@ def hover_with_yaw_steps(t_s: float) -> Setpoint:
 
 
 class FakeSim:
-    """SimControl over a real vehicle; call :meth:`tick` to advance one physics step."""
+    """Simulator over a real vehicle; call :meth:`tick` to advance one physics step."""
 
     def __init__(self, config: Config | None = None, seed: int = 0) -> None:
         self.config = config or Config()
@@ -71,7 +71,7 @@ class FakeSim:
         v.step(1.0 / self.rate_hz, hover_with_yaw_steps(v.time_s), self.env)
         self.ticks += 1
 
-    # ------------------------------------------------------------------ SimControl
+    # ------------------------------------------------------------------ Simulator
 
     def signals(self) -> Signals:
         return self.vehicle.signals()

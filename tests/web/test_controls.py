@@ -1,4 +1,4 @@
-"""Control messages: validation and their effect on a SimControl (no sockets)."""
+"""Control messages: validation and their effect on a Simulator (no sockets)."""
 
 import json
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from websockets.sync.client import connect
 
-from mavhexa.web import frames
+from mavhexa.web import messages
 from tests.web.fakesim import TIMEOUT_FACTOR, FakeSim, SimThread
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "dashboard.md"
@@ -30,7 +30,7 @@ def documented_frame_keys() -> list[str]:
 def test_documented_keys_are_the_keys_built():
     sim = FakeSim()
     sim.tick()
-    built = frames.build_frame(sim.signals(), sim.status(), 1, 50.0)
+    built = messages.build_frame(sim.signals(), sim.status(), 1, 50.0)
     assert documented_frame_keys() == list(built)
 
 

@@ -1,4 +1,4 @@
-"""The dashboard's core (frames, control validation, access rules, the protocol) is sans-I/O."""
+"""The dashboard's core (its messages, control validation, access rules, the protocol) is sans-I/O."""
 
 import pathlib
 
@@ -7,7 +7,7 @@ import pytest
 from tests import test_core_purity as purity
 
 WEB = pathlib.Path(__file__).resolve().parents[2] / "mavhexa" / "web"
-PURE = [WEB / name for name in ("frames.py", "controls.py", "access.py", "simcontrol.py")]
+PURE = [WEB / name for name in ("messages.py", "controls.py", "access.py", "simulator.py")]
 
 
 @pytest.mark.parametrize("path", PURE, ids=lambda p: p.name)

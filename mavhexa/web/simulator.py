@@ -1,4 +1,4 @@
-"""What the dashboard needs from the simulator: the :class:`SimControl` protocol.
+"""What the dashboard needs from the simulator: the :class:`Simulator` protocol.
 
 The vehicle runtime implements it; the dashboard only ever talks to the simulator through
 it. Everything is synchronous and called from the event loop's thread.
@@ -13,11 +13,11 @@ from mavhexa.vehicle import Signals
 
 STATUS_KEYS = ("mode", "armed", "landed", "battery_v", "battery_pct", "gcs_connected",
                "paused", "tick_overruns", "ticks", "rtf")
-"""The keys of :meth:`SimControl.status`, in the order the frames carry them."""
+"""The keys of :meth:`Simulator.status`, in the order the frames carry them."""
 
 
 @runtime_checkable
-class SimControl(Protocol):
+class Simulator(Protocol):
     """The simulator as the dashboard sees it.
 
     - ``signals()``: :class:`mavhexa.vehicle.Signals` of the latest tick.

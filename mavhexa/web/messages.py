@@ -1,4 +1,4 @@
-"""The dashboard's JSON messages (websocket frames, not coordinate frames: see mavhexa.frames).
+"""The dashboard's JSON messages (the websocket frames it sends; coordinate frames are mavhexa.frames).
 
 Pure functions from :class:`~mavhexa.vehicle.Signals` and the simulator's status to plain
 dicts, and one encoder. Keys carry frame and unit (``pos_ned_m``, ``u_ang_rad_s2``);
@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from mavhexa.vehicle import Signals
-from mavhexa.web.simcontrol import STATUS_KEYS
+from mavhexa.web.simulator import STATUS_KEYS
 
 PROTOCOL_VERSION = 1
 DIGITS = 6  # decimals kept in frame floats: 1 um, 1 urad, well below anything plotted

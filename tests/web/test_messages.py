@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from mavhexa.web import frames
-from mavhexa.web.simcontrol import STATUS_KEYS, SimControl
+from mavhexa.web import messages
+from mavhexa.web.simulator import STATUS_KEYS, Simulator
 from tests.web.fakesim import YAW_STEP_RAD, FakeSim
 
 
@@ -23,11 +23,11 @@ def flown():
 
 
 def test_the_fake_is_a_sim_control():
-    assert isinstance(FakeSim(), SimControl)
+    assert isinstance(FakeSim(), Simulator)
 
 
 def test_frame_carries_the_flight_in_si_units(flown):
-    f = frames.build_frame(flown.signals(), flown.status(), 7, 50.0)
+    f = messages.build_frame(flown.signals(), flown.status(), 7, 50.0)
     assert f["type"] == "frame" and f["seq"] == 7 and f["frame_rate_hz"] == 50.0
     assert f["time_s"] == pytest.approx(12.0)
     assert f["pos_ned_m"][2] == pytest.approx(-10.0, abs=0.5)
@@ -49,8 +49,8 @@ def test_frame_carries_the_flight_in_si_units(flown):
 def test_frame_of_a_disarmed_vehicle_has_nulls_not_missing_keys(flown):
     sim = FakeSim()
     sim.vehicle.step(1.0 / sim.rate_hz, None, sim.env)  # setpoint None: disarmed
-    f = frames.build_frame(sim.signals(), sim.status(), 1, 50.0)
-    armed = frames.build_frame(flown.signals(), flown.status(), 1, 50.0)
+    f = messages.build_frame(sim.signals(), sim.status(), 1, 50.0)
+    armed = messages.build_frame(flown.signals(), flown.status(), 1, 50.0)
     assert f.keys() == armed.keys()
     for key in ("pos_sp_ned_m", "att_sp_rad", "yaw_sp_rad", "u_thrust_ned_m_s2", "u_ang_rad_s2",
                 "surface_pos_m_s", "surface_att_rad_s", "dist_acc_est_ned_m_s2", "thrust_n"):
@@ -62,26 +62,26 @@ def test_failed_rotor_shows_in_the_frame():
     sim = FakeSim()
     sim.command("fail_rotor", index=3)
     sim.tick()
-    f = frames.build_frame(sim.signals(), sim.status(), 1, 50.0)
+    f = messages.build_frame(sim.signals(), sim.status(), 1, 50.0)
     assert f["failed_rotors"] == [3] and f["omega_cmd_rad_s"][3] == 0.0
 
 
 def test_encode_is_compact_json_and_turns_non_finite_into_null(flown):
-    text = frames.encode(frames.build_frame(flown.signals(), flown.status(), 1, 50.0))
+    text = messages.encode(messages.build_frame(flown.signals(), flown.status(), 1, 50.0))
     assert " " not in text.replace("GUIDED", "") and json.loads(text)["type"] == "frame"
     assert len(text) < 2000
     bad = {"type": "frame", "a": math.nan, "b": [1.0, math.inf], "c": {"d": -math.inf}, "e": "x"}
-    assert json.loads(frames.encode(bad)) == {"type": "frame", "a": None, "b": [1.0, None],
+    assert json.loads(messages.encode(bad)) == {"type": "frame", "a": None, "b": [1.0, None],
                                               "c": {"d": None}, "e": "x"}
 
 
 def test_status_hello_and_param_messages():
     sim = FakeSim()
-    s = frames.status_message(sim.status())
+    s = messages.status_message(sim.status())
     assert s["type"] == "status" and list(s)[1:] == list(STATUS_KEYS)
-    assert frames.status_fields({"mode": "LAND"})["armed"] is None
-    assert frames.hello_message(50.0, 2048, 6) == {
-        "type": "hello", "protocol": frames.PROTOCOL_VERSION, "frame_rate_hz": 50.0,
+    assert messages.status_fields({"mode": "LAND"})["armed"] is None
+    assert messages.hello_message(50.0, 2048, 6) == {
+        "type": "hello", "protocol": messages.PROTOCOL_VERSION, "frame_rate_hz": 50.0,
         "max_message_bytes": 2048, "rotor_count": 6}
-    assert frames.param_message("SIM_WIND_SPD", 3.0) == {"type": "param", "name": "SIM_WIND_SPD",
+    assert messages.param_message("SIM_WIND_SPD", 3.0) == {"type": "param", "name": "SIM_WIND_SPD",
                                                          "value": 3.0}
