@@ -344,13 +344,14 @@ def do_set_mission_current(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
 
 @handles(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
 def set_message_interval(ap: CommandHost, cmd: Command, peer: Any) -> Reply:
-    """param1 message id, param2 interval in us (-1 off, 0 default)."""
+    """param1 message id, param2 interval in us (-1 off, 0 default). Any message of the
+    telemetry table, the ones sent only on request (HIGHRES_IMU) too, as ArduPilot streams any
+    message it can send."""
     if not _finite(cmd.p1, cmd.p2):
         return Reply(DENIED)
     msg_id, us = int(cmd.p1), cmd.p2
-    stream = BY_ID.get(msg_id)
-    if stream is None or (stream.rate_hz <= 0 and us >= 0):
-        return Reply(DENIED, f"SET_MESSAGE_INTERVAL: message {msg_id} is not streamed")
+    if msg_id not in BY_ID:
+        return Reply(DENIED, f"SET_MESSAGE_INTERVAL: message {msg_id} is not sent by this vehicle")
     interval = None if us == 0 else 0.0 if us < 0 else us * 1e-6
     ap.telemetry.set_interval(peer, msg_id, interval, ap.time_s)
     return Reply(ACCEPTED)

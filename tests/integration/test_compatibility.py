@@ -265,8 +265,13 @@ def test_sticks_from_mavsdk_need_sysid_mygcs(ap):
         mavsdk.set_params(SYSID_MYGCS=255)
 
 
-def test_streams_mavsdk_asks_for_and_does_not_get(gcs):
-    """MAVSDK's imu / odometry / altitude and flight-information rows: SET_MESSAGE_INTERVAL DENIED."""
-    for msg_id in (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_ALTITUDE,
-                   M.MAVLINK_MSG_ID_FLIGHT_INFORMATION):
+def test_streams_mavsdk_asks_for(gcs):
+    """MAVSDK's imu / odometry / altitude and flight-information rows: SET_MESSAGE_INTERVAL of
+    HIGHRES_IMU (``set_rate_imu``) streams it; the others are DENIED."""
+    for msg_id in (M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_ALTITUDE, M.MAVLINK_MSG_ID_FLIGHT_INFORMATION):
         assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 100000).result == M.MAV_RESULT_DENIED
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HIGHRES_IMU, 20000).result == 0
+    got = [m for m in gcs.run(1.0) if m.get_type() == "HIGHRES_IMU"]
+    assert 45 <= len(got) <= 55, len(got)  # 50 Hz
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HIGHRES_IMU, 0).result == 0
+    assert not [m for m in gcs.run(0.5) if m.get_type() == "HIGHRES_IMU"]  # the default: on request
