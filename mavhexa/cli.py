@@ -18,7 +18,9 @@ from pathlib import Path
 
 from mavhexa import __version__
 from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
-from mavhexa.autopilot.params import ParamRegistry, Tree, apply_file, load_tree, remove_stale_temps
+from mavhexa.autopilot.params import ParamRegistry, Tree
+from mavhexa.configfile import load_tree
+from mavhexa.link.paramfile import apply_file, remove_stale_temps
 from mavhexa.link.paramfile import ParamStore
 from mavhexa.link.signing import KEY_LEN, SigningKeyError, parse_key
 from mavhexa.link.tlog import TlogWriter

@@ -2,7 +2,8 @@
 
 Every scalar field is declared with :func:`spec`, which records its allowed range (or
 choices) and unit. Construction validates every field, so an instance in hand is always
-sane. :func:`load_config` reads a TOML file whose tables mirror the dataclass tree::
+sane. A TOML file whose tables mirror the dataclass tree (read by the shell's
+:func:`mavhexa.configfile.load_config`) overrides the defaults::
 
     [airframe]
     mass_kg = 4.2
@@ -22,9 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
 from mavhexa.model.motors import FRAMES, Motor, frame_motors, supported_frames
@@ -380,22 +379,3 @@ class Config(Params):
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     sim: Simulation = field(default_factory=Simulation)
 
-
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """The tables of a TOML file; ConfigError names the file when it cannot be read or parsed."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise ConfigError(f"cannot read config {path}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-
-
-def load_config(path: str | Path) -> Config:
-    """Read a TOML file into a Config; errors name the file and the key."""
-    data = read_toml(path)
-    try:
-        return Config.from_dict(data)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None

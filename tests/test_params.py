@@ -4,7 +4,8 @@ import pytest
 
 from mavhexa.model.motors import HEXA_PLUS, frame_motors
 from mavhexa.model.rotors import hover_speed_rad_s
-from mavhexa.params import Airframe, Config, ConfigError, load_config
+from mavhexa.configfile import load_config
+from mavhexa.params import Airframe, Config, ConfigError
 
 
 def test_table1_derived_constants():

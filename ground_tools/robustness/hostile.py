@@ -63,7 +63,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness.load import SUMMARY
 from mavhexa.autopilot import ratelimit
-from mavhexa.autopilot.params import ParamRegistry, Tree, load_file
+from mavhexa.autopilot.params import ParamRegistry, Tree
+from mavhexa.link.paramfile import load_file
 from mavhexa.link.signing import KEY_LEN, frame_signature, timestamp_from_unix
 from mavhexa.link.udp import PEERS_MAX
 from mavhexa.testing.process import free_udp_port

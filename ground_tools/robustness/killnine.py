@@ -22,7 +22,8 @@ from pathlib import Path
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.params import ParamRegistry, TEMP_SUFFIX, load_file
+from mavhexa.autopilot.params import ParamRegistry
+from mavhexa.link.paramfile import TEMP_SUFFIX, load_file
 from mavhexa.params import ConfigError
 from mavhexa.testing.process import VehicleProcess
 

@@ -1,12 +1,15 @@
-"""The ``--params`` file, saved off the event loop.
+"""The ``--params`` file: its format, and saving it off the event loop.
 
-:meth:`ParamStore.save` only records the newest :class:`~mavhexa.autopilot.params.Tree` (an
-immutable value, safe to hand across threads) and wakes one background writer thread, which
-writes it with :func:`~mavhexa.autopilot.params.save_file` (temporary file, fsync, rename,
-folder fsync: a ``kill -9`` leaves the previous complete save, plus at most a temporary file
-that :func:`~mavhexa.autopilot.params.remove_stale_temps` removes at the next start). Saves
-requested while a write is under way coalesce: the next write carries only the newest tree,
-so the file is always the newest complete save.
+The format is MAVProxy's: ``NAME VALUE`` lines (or ``NAME,VALUE``), ``#`` comments; values are
+written so that they read back exactly (:func:`format_value`). :func:`save_file` writes
+atomically: a temporary file, fsync, rename, folder fsync, so a ``kill -9`` leaves the previous
+complete save, plus at most a temporary file that :func:`remove_stale_temps` removes at the next
+start. :func:`apply_file` reads a file into a :class:`~mavhexa.autopilot.params.Tree`.
+
+:meth:`ParamStore.save` only records the newest tree (an immutable value, safe to hand across
+threads) and wakes one background writer thread, which writes it with :func:`save_file`. Saves
+requested while a write is under way coalesce: the next write carries only the newest tree, so
+the file is always the newest complete save.
 
 A write that fails (folder removed, disk full, out of file descriptors) never reaches the
 caller: :attr:`ParamStore.fault` says why and the newest tree is retried every
@@ -15,15 +18,101 @@ caller: :attr:`ParamStore.fault` says why and the newest tree is retried every
 
 from __future__ import annotations
 
+import math
 import os
+import tempfile
 import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from mavhexa.autopilot.params import ParamRegistry, Tree, save_file
+from mavhexa.autopilot.params import ParamError, ParamRegistry, Tree
+from mavhexa.params import ConfigError
 
+TEMP_SUFFIX = ".tmp"   # save_file's temporary files: .NAME.<random>.tmp beside the file
 RETRY_S = 1.0          # s: a failed write is retried this often
 CLOSE_TIMEOUT_S = 3.0  # s: close() waits this long for the newest tree to be written
+
+EXACT_INT_MAX = 2 ** 53  # whole numbers up to this are written as integers
+
+
+def format_value(value: float) -> str:
+    """Text that reads back (``float(text)``) as exactly ``value``: a whole number as an
+    integer ("2147483647"), anything else as its repr ("401.07045659157626", "-0.0")."""
+    value = float(value)
+    negative_zero = value == 0.0 and math.copysign(1.0, value) < 0.0
+    if value.is_integer() and abs(value) <= EXACT_INT_MAX and not negative_zero:
+        return str(int(value))
+    return repr(value)
+
+
+def save_file(path: str | os.PathLike, values: dict[str, float]) -> None:
+    """Write ``NAME VALUE`` lines (values exact: :func:`format_value`) atomically: a temporary
+    file, fsync, rename, fsync the folder."""
+    path = Path(path)
+    text = "".join(f"{name} {format_value(value)}\n" for name, value in sorted(values.items()))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent or ".", os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files that saves of ``path`` left behind when the process was
+    killed mid-save (the file itself is whole: the rename is atomic); the ones removed."""
+    path = Path(path)
+    stale = sorted((path.parent or Path(".")).glob(f".{path.name}.*{TEMP_SUFFIX}"))
+    for tmp in stale:
+        tmp.unlink(missing_ok=True)
+    return stale
+
+
+def load_file(path: str | os.PathLike) -> list[tuple[int, str, float]]:
+    """(line number, name, value) of a parameter file: ``NAME VALUE`` or ``NAME,VALUE`` lines,
+    ``#`` comments. ConfigError on a line that is neither."""
+    out = []
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"cannot read params {path}: {exc.strerror}") from None
+    for n, line in enumerate(lines, 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            if len(parts) < 2:
+                raise ValueError
+            out.append((n, parts[0], float(parts[1])))
+        except ValueError:
+            raise ConfigError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
+    return out
+
+
+def apply_file(registry: ParamRegistry, tree: Tree, path: str | os.PathLike
+               ) -> tuple[Tree, list[str]]:
+    """The tree with a parameter file's values; (tree, names not known). ConfigError on a bad value."""
+    unknown = []
+    for n, name, value in load_file(path):
+        if name not in registry.index:
+            unknown.append(name)
+            continue
+        try:
+            tree = registry.set(tree, name, value)
+        except ParamError as exc:
+            raise ConfigError(f"{path}:{n}: {exc}") from None
+    return tree, unknown
+
 
 SaveFile = Callable[[Path, dict[str, float]], None]
 
@@ -31,7 +120,7 @@ SaveFile = Callable[[Path, dict[str, float]], None]
 class ParamStore:
     """Saves the newest tree to ``path`` on a daemon writer thread.
 
-    ``save_file`` (default :func:`~mavhexa.autopilot.params.save_file`) and ``retry_s`` are
+    ``save_file`` (default :func:`save_file`) and ``retry_s`` are
     there for tests. Counters: ``requested`` (save() calls), ``written`` (successful writes),
     ``failed`` (failed writes).
     """

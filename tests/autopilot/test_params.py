@@ -9,8 +9,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.params import (DEFINITIONS, ParamError, ParamRegistry, Tree, apply_file, define,
-                                      load_file, load_tree, save_file)
+from mavhexa.autopilot.params import DEFINITIONS, ParamError, ParamRegistry, Tree, define
+from mavhexa.configfile import load_tree
+from mavhexa.link.paramfile import apply_file, load_file, save_file
 from mavhexa.model.motors import FRAMES, frame_motors
 from mavhexa.params import ConfigError
 from tests.autopilot.conftest import Gcs

@@ -18,9 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from mavhexa.autopilot.params import (ParamRegistry, Tree, apply_file, load_file, remove_stale_temps,
-                                      save_file)
-from mavhexa.link.paramfile import ParamStore
+from mavhexa.autopilot.params import ParamRegistry, Tree
+from mavhexa.link.paramfile import ParamStore, apply_file, load_file, remove_stale_temps, save_file
 from tests.link.test_tlog import small_disk  # noqa: F401 - the tmpfs fixture
 
 REG = ParamRegistry()

@@ -6,7 +6,8 @@ from __future__ import annotations
 import struct
 
 from ground_tools.robustness import killnine
-from mavhexa.autopilot.params import ParamRegistry, Tree, load_file, remove_stale_temps, save_file
+from mavhexa.autopilot.params import ParamRegistry, Tree
+from mavhexa.link.paramfile import load_file, remove_stale_temps, save_file
 from mavhexa.link.tlog import TlogWriter
 
 

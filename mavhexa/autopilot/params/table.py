@@ -1,88 +1,37 @@
-"""The one parameter registry: MAVLink names <-> fields of the configuration tree.
+"""The definition table: every MAVLink parameter (at most 16 characters) is one scalar field of
+the :class:`~mavhexa.autopilot.params.tree.Tree`, or one component of a vector field, found by its
+dotted path; :class:`ParamRegistry` gets and (validated) sets them by name.
 
-The tree is :class:`Tree` = the flight core's :class:`~mavhexa.params.Config` plus the
-autopilot's own :class:`AutopilotSettings`. Every MAVLink parameter (at most 16 characters)
-is one scalar field, or one component of a vector field, found by its dotted path. Ranges,
-units and documentation come from the fields' :func:`~mavhexa.params.spec` metadata; a
-``scale`` converts SI field values into ArduPilot's units where a parameter shares an
-ArduPilot name (RTL_ALT in cm, LAND_SPEED in cm/s) and angles into degrees. A string choice
-field is an integer parameter indexing its choices. A parameter that ArduCopter keeps as an
-integer is INT32 on the wire here too, whatever the field (RTL_ALT, LAND_SPEED, DISARM_DELAY,
-BATT_CAPACITY, BATT_LOW_TIMER): clients such as MAVSDK read those with integer calls.
+Ranges, units and documentation come from the fields' :func:`~mavhexa.params.spec` metadata; a
+``scale`` converts SI field values into ArduPilot's units where a parameter shares an ArduPilot
+name (RTL_ALT in cm, LAND_SPEED in cm/s) and angles into degrees. A string choice field is an
+integer parameter indexing its choices. A parameter that ArduCopter keeps as an integer is INT32
+on the wire here too, whatever the field (RTL_ALT, LAND_SPEED, DISARM_DELAY, BATT_CAPACITY,
+BATT_LOW_TIMER): clients such as MAVSDK read those with integer calls.
 
-A change is validated twice (the parameter's range here, then the dataclass itself) and
-refused with a :class:`ParamError` whose message names the parameter; the tree is never left
-half-changed. :class:`ParamService` speaks the PARAM_* protocol over it. :func:`save_file` /
-:func:`load_file` persist values in MAVProxy's "NAME VALUE" format, atomically.
+A change is validated twice (the parameter's range here, then the dataclass itself) and refused
+with a :class:`ParamError` whose message names the parameter; the tree is never left half-changed.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import tempfile
-from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.battery import BatteryParams
-from mavhexa.autopilot.failsafe import FailsafeParams
-from mavhexa.autopilot.modes import NavParams
-from mavhexa.model.motors import MAX_ROTORS
-from mavhexa.params import FORCE_LIMIT_N, MOMENT_LIMIT_NM, Config, ConfigError, Params, read_toml, spec
+from mavhexa.autopilot.params.tree import Tree
+from mavhexa.params import FORCE_LIMIT_N, MOMENT_LIMIT_NM, ConfigError
 
 NAME_MAX = 16
 DEG = 180.0 / math.pi
-PARAMS_PER_TICK = 10   # PARAM_VALUEs sent per tick while answering PARAM_REQUEST_LIST
-TEMP_SUFFIX = ".tmp"   # save_file's temporary files: .NAME.<random>.tmp beside the file
-NUMERIC_TYPES = frozenset(range(mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_REAL64 + 1))
 
 
 class ParamError(ValueError):
     """A parameter change was refused; the message says why (for a STATUSTEXT)."""
-
-
-@dataclass(frozen=True)
-class SimFaults(Params):
-    """Injected faults."""
-
-    engine_fail_mask: int = spec(0, 0, 2 ** MAX_ROTORS - 1,
-                                 doc="bit i stops motor i+1 (bits beyond the frame's motors: none)")
-    fail_reallocate: int = spec(1, 0, 1, doc="1: the mixer knows about failed rotors")
-
-
-@dataclass(frozen=True)
-class AutopilotSettings(Params):
-    """The autopilot's settings beside the flight core's Config ([autopilot] in a TOML file)."""
-
-    nav: NavParams = field(default_factory=NavParams)
-    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
-    battery: BatteryParams = field(default_factory=BatteryParams)
-    faults: SimFaults = field(default_factory=SimFaults)
-
-
-@dataclass(frozen=True)
-class Tree:
-    """Everything a parameter can name."""
-
-    config: Config = field(default_factory=Config)
-    settings: AutopilotSettings = field(default_factory=AutopilotSettings)
-
-
-def load_tree(path: str | Path) -> Tree:
-    """Read a TOML file: the Config tables plus an optional [autopilot] table."""
-    data = read_toml(path)
-    autopilot = data.pop("autopilot", {})
-    try:
-        return Tree(Config.from_dict(data), AutopilotSettings.from_dict(autopilot, "autopilot."))
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
 
 
 # --------------------------------------------------------------------------- definitions
@@ -353,235 +302,3 @@ def _replace(obj: Any, path: tuple[str, ...], value: Any) -> Any:
         return value
     child = _replace(getattr(obj, path[0]), path[1:], value)
     return dataclasses.replace(obj, **{path[0]: child})
-
-
-# --------------------------------------------------------------------------- protocol
-
-Peer = Any
-Out = tuple[Any, Any]
-
-
-class ParamService:
-    """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET over a registry.
-
-    ``get_tree`` and ``apply`` read and replace the live tree; ``notify(severity, text)``
-    reports refusals; ``persist(tree, name)`` (optional) is called with the new tree and the
-    parameter's name after every accepted change (it must not block: the shell saves off the
-    loop). ``get_stored`` (optional) reads the storage a reboot loads: a reboot-only parameter
-    (:attr:`ParamDef.reboot`) is then validated against it and handed to ``persist`` without
-    being applied, and is read back (PARAM_VALUE) from it; a STATUSTEXT says a reboot applies
-    it. Without ``get_stored`` every parameter is applied live.
-    """
-
-    def __init__(self, registry: ParamRegistry, get_tree: Callable[[], Tree],
-                 apply: Callable[[Tree], None], notify: Callable[[int, str], None],
-                 persist: Callable[[Tree, str], None] | None = None,
-                 get_stored: Callable[[], Tree] | None = None) -> None:
-        self.registry, self._get, self._apply, self._notify = registry, get_tree, apply, notify
-        self.persist = persist
-        self._stored = get_stored
-        self._queues: dict[Peer, deque[int]] = {}
-
-    def _deferred(self, index: int) -> bool:
-        """True if parameter ``index`` is stored for the next reboot rather than applied."""
-        return self._stored is not None and self.registry.defs[index].reboot
-
-    def _message(self, index: int, live: Tree | None = None) -> Any:
-        """PARAM_VALUE of ``index``: the stored value of a reboot-only parameter, else the live one."""
-        if self._deferred(index):
-            tree = self._stored()  # type: ignore[misc]
-        else:
-            tree = live if live is not None else self._get()
-        return self.registry.value_message(tree, index)
-
-    def value(self, name: str) -> float:
-        """The value a GCS reads for ``name`` (KeyError if unknown): the stored one for a
-        reboot-only parameter, else the live one."""
-        index = self.registry.index[name]
-        tree = self._stored() if self._deferred(index) else self._get()  # type: ignore[misc]
-        return self.registry.get(tree, name)
-
-    def request_list(self, peer: Peer) -> None:
-        """Queue every parameter for ``peer`` (sent PARAMS_PER_TICK at a time by :meth:`drain`)."""
-        self._queues[peer] = deque(range(len(self.registry)))
-
-    @property
-    def sending(self) -> bool:
-        """Parameters are queued for :meth:`drain` to send."""
-        return bool(self._queues)
-
-    def drain(self) -> list[Out]:
-        out: list[Out] = []
-        if not self._queues:
-            return out
-        tree = self._get()
-        for peer in list(self._queues):
-            q = self._queues[peer]
-            for _ in range(min(PARAMS_PER_TICK, len(q))):
-                out.append((peer, self._message(q.popleft(), tree)))
-            if not q:
-                del self._queues[peer]
-        return out
-
-    def forget(self, peer: Peer) -> None:
-        self._queues.pop(peer, None)
-
-    def request_read(self, msg, peer: Peer) -> list[Out]:
-        reg = self.registry
-        if msg.param_index >= 0:
-            index = msg.param_index if msg.param_index < len(reg) else None
-        else:
-            index = reg.index.get(_name(msg.param_id))
-        if index is None:
-            return []
-        return [(peer, self._message(index))]
-
-    def set(self, msg, peer: Peer) -> list[Out]:
-        """Apply a PARAM_SET (store it, for a reboot-only parameter); answer with PARAM_VALUE
-        (the new value to all, or the old one to the sender when refused, plus a STATUSTEXT)."""
-        reg, name = self.registry, _name(msg.param_id)
-        if name not in reg.index:
-            self._notify(mavlink.MAV_SEVERITY_WARNING, f"PARAM_SET: unknown parameter {name}")
-            return []
-        index = reg.index[name]
-        try:
-            if msg.param_type not in NUMERIC_TYPES:
-                raise ParamError(f"{name} refused: param_type {msg.param_type} is not numeric")
-            if self._deferred(index):
-                new = self.store_for_reboot(name, msg.param_value)
-            else:
-                new = reg.set(self._get(), name, msg.param_value)
-                self._apply(new)
-        except (ParamError, ValueError) as exc:
-            self._notify(mavlink.MAV_SEVERITY_WARNING, str(exc))
-            return [(peer, self._message(index))]
-        if self.persist is not None and not self._deferred(index):
-            self.persist(new, name)
-        return [(None, reg.value_message(new, index))]
-
-    def store_for_reboot(self, name: str, value: float) -> Tree:
-        """Set reboot-only parameter ``name`` in the storage (validated against it; ParamError
-        if refused), hand it to ``persist``, and say so when it differs from the live value;
-        the new stored tree."""
-        reg = self.registry
-        if self._stored is None or not reg.reboot_required(name):
-            raise ParamError(f"{name} is not stored for a reboot")
-        new = reg.set(self._stored(), name, value)
-        if self.persist is not None:
-            self.persist(new, name)
-        stored = reg.get(new, name)
-        if stored != reg.get(self._get(), name):
-            self._notify(mavlink.MAV_SEVERITY_NOTICE, f"{name} = {stored:g} stored: reboot to apply")
-        return new
-
-
-def _name(param_id: Any) -> str:
-    if isinstance(param_id, bytes):
-        param_id = param_id.decode("ascii", "replace")
-    return str(param_id).split("\0", 1)[0].strip()
-
-
-# --------------------------------------------------------------------------- persistence
-
-
-EXACT_INT_MAX = 2 ** 53  # whole numbers up to this are written as integers
-
-
-def format_value(value: float) -> str:
-    """Text that reads back (``float(text)``) as exactly ``value``: a whole number as an
-    integer ("2147483647"), anything else as its repr ("401.07045659157626", "-0.0")."""
-    value = float(value)
-    negative_zero = value == 0.0 and math.copysign(1.0, value) < 0.0
-    if value.is_integer() and abs(value) <= EXACT_INT_MAX and not negative_zero:
-        return str(int(value))
-    return repr(value)
-
-
-def save_file(path: str | os.PathLike, values: dict[str, float]) -> None:
-    """Write ``NAME VALUE`` lines (values exact: :func:`format_value`) atomically: a temporary
-    file, fsync, rename, fsync the folder."""
-    path = Path(path)
-    text = "".join(f"{name} {format_value(value)}\n" for name, value in sorted(values.items()))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent or ".", os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
-
-
-def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
-    """Delete the temporary files that saves of ``path`` left behind when the process was
-    killed mid-save (the file itself is whole: the rename is atomic); the ones removed."""
-    path = Path(path)
-    stale = sorted((path.parent or Path(".")).glob(f".{path.name}.*{TEMP_SUFFIX}"))
-    for tmp in stale:
-        tmp.unlink(missing_ok=True)
-    return stale
-
-
-def load_file(path: str | os.PathLike) -> list[tuple[int, str, float]]:
-    """(line number, name, value) of a parameter file: ``NAME VALUE`` or ``NAME,VALUE`` lines,
-    ``#`` comments. ConfigError on a line that is neither."""
-    out = []
-    try:
-        lines = Path(path).read_text().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"cannot read params {path}: {exc.strerror}") from None
-    for n, line in enumerate(lines, 1):
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        parts = line.replace(",", " ").split()
-        try:
-            if len(parts) < 2:
-                raise ValueError
-            out.append((n, parts[0], float(parts[1])))
-        except ValueError:
-            raise ConfigError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
-    return out
-
-
-def apply_file(registry: ParamRegistry, tree: Tree, path: str | os.PathLike
-               ) -> tuple[Tree, list[str]]:
-    """The tree with a parameter file's values; (tree, names not known). ConfigError on a bad value."""
-    unknown = []
-    for n, name, value in load_file(path):
-        if name not in registry.index:
-            unknown.append(name)
-            continue
-        try:
-            tree = registry.set(tree, name, value)
-        except ParamError as exc:
-            raise ConfigError(f"{path}:{n}: {exc}") from None
-    return tree, unknown
-
-
-# --------------------------------------------------------------------------- documentation
-
-
-def markdown_table(registry: ParamRegistry | None = None) -> str:
-    """The parameter table of docs/mavlink.md (``python3 -m mavhexa.autopilot.params``)."""
-    reg = registry or ParamRegistry()
-    tree = Tree()
-    rows = ["| name | default | range | field | meaning |", "| --- | --- | --- | --- | --- |"]
-    for p in reg.defs:
-        where = ".".join(p.path[1:]) + (f"[{p.item}]" if p.item is not None else "")
-        scale = f" x {p.scale:g}" if p.scale != 1.0 else ""
-        doc = p.doc + ("; applied at the next reboot" if p.reboot else "")
-        rows.append(f"| `{p.name}` | {reg.get(tree, p.name):.6g} | {p.allowed()} | "
-                    f"`{p.path[0]}.{where}`{scale} | {doc} |")
-    return "\n".join(rows) + "\n"
-
-
-if __name__ == "__main__":
-    print(markdown_table(), end="")
