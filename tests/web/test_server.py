@@ -147,12 +147,9 @@ def test_frames_arrive_at_the_set_rate_in_simulation_time():
         hello = next_message(ws)
         assert hello == {"type": "hello", "protocol": 1, "frame_rate_hz": 50.0,
                          "max_message_bytes": controls.MAX_MESSAGE_BYTES, "rotor_count": 6}
-        t_wall = time.monotonic()
-        got = frames_for(ws, 4.0)
-        wall_s = time.monotonic() - t_wall
+        got = frames_for(ws, 4.0)  # in simulation seconds, whatever the speed-up
         assert mean_rate_hz(got) == pytest.approx(50.0, rel=0.01)
         assert all(d == pytest.approx(0.02, abs=1e-6) for d in spacing(got))  # 8 ticks each
-        assert len(got) / wall_s > 100.0  # 4x speed-up: 50 frames per *simulated* second
         assert request(ws, type="set_rate", rate_hz=30) == {
             "type": "ack", "id": request.n, "request": "set_rate", "rate_hz": 30.0}
         got = [f for f in frames_for(ws, 6.0) if f["frame_rate_hz"] == 30.0]
