@@ -186,7 +186,7 @@ CHECKS: tuple[Check, ...] = (
         lambda mav: mav.set_mode_send(1, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4),
         lambda s: s.autopilot.modes.mode == 4)),
     Check("unsigned set point", True, lambda sim: _unsigned(
-        _setpoint, lambda s: s.autopilot.modes.target.pos[0] != 0.0)(_guided_airborne(sim))),
+        _setpoint, lambda s: s.autopilot.modes.target.pos_ned_m[0] != 0.0)(_guided_airborne(sim))),
     Check("unsigned MANUAL_CONTROL", True, _sticks(
         lambda mav: mav.manual_control_send(1, 0, 0, 900, 0, 0))),
     Check("unsigned RC override", True, _sticks(

@@ -408,7 +408,7 @@ class Autopilot:
         except SetpointRefused as exc:
             return mavlink.MAV_RESULT_DENIED, str(exc)
         if any(p is not None for p in req.pos_ned_m) and self.geofence.enabled:
-            t = self.modes.target.pos
+            t = self.modes.target.pos_ned_m
             to = tuple(t[i] if p is None else p for i, p in enumerate(req.pos_ned_m))
             if not self.geofence.allows(to, self.home_ned_m):  # type: ignore[arg-type]
                 return mavlink.MAV_RESULT_DENIED, "setpoint refused: outside the fence"

@@ -561,7 +561,7 @@ class Missions:
         host = self.host
         try:
             check_item(replace(item, command=M.MAV_CMD_NAV_WAYPOINT))  # a go-to is a waypoint
-            t = host.modes.target.pos
+            t = host.modes.target.pos_ned_m
             n, e, d = item_position_ned(item, (t[0], t[1], t[2]), host.origin, host.home)
         except ValueError as exc:
             host.notify(M.MAV_SEVERITY_WARNING, f"Guided item refused: {exc}")
@@ -774,7 +774,7 @@ class MissionRunner:
 
     def target_of(self, modes: ModeMachine, item: MissionItem) -> Vec3:
         """An item's NED target; what it leaves out stays as the current target."""
-        t = modes.target.pos
+        t = modes.target.pos_ned_m
         return item_position_ned(item, (t[0], t[1], t[2]), self.host.origin, self.host.home)
 
 
@@ -825,7 +825,7 @@ def _start_land(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
         modes.start_landing()
         return
     n, e, _ = runner.target_of(modes, it)
-    _start_goto(modes, run, (n, e, modes.target.pos[2]), 0.0, WP_RADIUS_M)
+    _start_goto(modes, run, (n, e, modes.target.pos_ned_m[2]), 0.0, WP_RADIUS_M)
 
 
 def _verify_land(modes: ModeMachine, run: _Run, dt_s: float) -> bool:
@@ -853,7 +853,7 @@ def _start_as_command(runner: MissionRunner, modes: ModeMachine, run: _Run) -> N
 def _start_condition_yaw(runner: MissionRunner, modes: ModeMachine, run: _Run) -> None:
     """param1 angle (deg), param3 direction, param4 relative (to the target heading)."""
     it = run.item
-    run.yaw_rad = commands.yaw_target_rad(it.p1, it.p3, it.p4, modes.target.yaw)
+    run.yaw_rad = commands.yaw_target_rad(it.p1, it.p3, it.p4, modes.target.yaw_rad)
     modes.face(run.yaw_rad)
 
 

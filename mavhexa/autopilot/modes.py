@@ -171,30 +171,30 @@ class Target:
 
     def hold(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
         """Hold this position and heading, nothing moving."""
-        self.pos = list(pos_ned_m)
-        self.vel = [0.0, 0.0, 0.0]
+        self.pos_ned_m = list(pos_ned_m)
+        self.vel_ned_m_s = [0.0, 0.0, 0.0]
         self.carrot = [False, False, False]
-        self.yaw, self.yaw_rate, self.yaw_carrot = yaw_rad, 0.0, False
-        self.attitude: tuple[float, float] | None = None  # roll, pitch (rad) instead of north, east
+        self.yaw_rad, self.yaw_rate_rad_s, self.yaw_carrot = yaw_rad, 0.0, False
+        self.attitude_rad: tuple[float, float] | None = None  # roll, pitch (rad) instead of north, east
         self.thrust: float | None = None  # 0..1 of the maximum instead of the altitude
 
     def stop_carrots(self) -> None:
         for i in range(3):
             if self.carrot[i]:
-                self.carrot[i], self.vel[i] = False, 0.0
+                self.carrot[i], self.vel_ned_m_s[i] = False, 0.0
         if self.yaw_carrot:
-            self.yaw_carrot, self.yaw_rate = False, 0.0
+            self.yaw_carrot, self.yaw_rate_rad_s = False, 0.0
 
     def set_heading(self, yaw_rad: float | None, yaw_rate_rad_s: float | None,
                     current_yaw_rad: float) -> bool:
         """A heading (rad, its rate as feed-forward), or a yaw rate (rad/s) alone: a carrot from
         the current heading; neither keeps the target. True when a rate alone drives it."""
         if yaw_rad is not None:
-            self.yaw, self.yaw_rate, self.yaw_carrot = wrap_pi(yaw_rad), yaw_rate_rad_s or 0.0, False
+            self.yaw_rad, self.yaw_rate_rad_s, self.yaw_carrot = wrap_pi(yaw_rad), yaw_rate_rad_s or 0.0, False
         elif yaw_rate_rad_s is not None:
             if not self.yaw_carrot:
-                self.yaw = current_yaw_rad
-            self.yaw_rate, self.yaw_carrot = yaw_rate_rad_s, True
+                self.yaw_rad = current_yaw_rad
+            self.yaw_rate_rad_s, self.yaw_carrot = yaw_rate_rad_s, True
             return True
         return False
 
@@ -202,15 +202,15 @@ class Target:
         """Move the carrots by their velocities, keeping them on the leash."""
         for i in range(3):
             if self.carrot[i]:
-                p = self.pos[i] + self.vel[i] * dt_s
-                self.pos[i] = min(max(p, pos_ned_m[i] - LEASH_M), pos_ned_m[i] + LEASH_M)
+                p = self.pos_ned_m[i] + self.vel_ned_m_s[i] * dt_s
+                self.pos_ned_m[i] = min(max(p, pos_ned_m[i] - LEASH_M), pos_ned_m[i] + LEASH_M)
         if self.yaw_carrot:
-            err = wrap_pi(self.yaw + self.yaw_rate * dt_s - yaw_rad)
-            self.yaw = wrap_pi(yaw_rad + min(max(err, -YAW_LEASH_RAD), YAW_LEASH_RAD))
+            err = wrap_pi(self.yaw_rad + self.yaw_rate_rad_s * dt_s - yaw_rad)
+            self.yaw_rad = wrap_pi(yaw_rad + min(max(err, -YAW_LEASH_RAD), YAW_LEASH_RAD))
 
     def setpoint(self) -> Setpoint:
-        return Setpoint((self.pos[0], self.pos[1], self.pos[2]), self.yaw,
-                        (self.vel[0], self.vel[1], self.vel[2]), self.yaw_rate, self.attitude,
+        return Setpoint((self.pos_ned_m[0], self.pos_ned_m[1], self.pos_ned_m[2]), self.yaw_rad,
+                        (self.vel_ned_m_s[0], self.vel_ned_m_s[1], self.vel_ned_m_s[2]), self.yaw_rate_rad_s, self.attitude_rad,
                         self.thrust)
 
 
@@ -393,16 +393,16 @@ class ModeMachine:
         if self.mode != Mode.GUIDED:
             return False
         t = self.target
-        if t.attitude is not None:  # from angle control back to position control, from here
+        if t.attitude_rad is not None:  # from angle control back to position control, from here
             t.hold(self._pos, self._yaw)
         for i in range(3):
             p, v = req.pos_ned_m[i], req.vel_ned_m_s[i]
             if p is not None:
-                t.pos[i], t.vel[i], t.carrot[i] = p, (v or 0.0), False
+                t.pos_ned_m[i], t.vel_ned_m_s[i], t.carrot[i] = p, (v or 0.0), False
             elif v is not None:
                 if not t.carrot[i]:
-                    t.pos[i] = self._pos[i]
-                t.vel[i], t.carrot[i] = v, True
+                    t.pos_ned_m[i] = self._pos[i]
+                t.vel_ned_m_s[i], t.carrot[i] = v, True
         if any(v is not None for v in req.vel_ned_m_s):
             self._vel_until_s = self._now_s + VEL_TIMEOUT_S
         if req.pos_ned_m[2] is not None or req.vel_ned_m_s[2] is not None:
@@ -414,7 +414,7 @@ class ModeMachine:
         if t.set_heading(req.yaw_rad, req.yaw_rate_rad_s, self._yaw):
             self._vel_until_s = self._now_s + VEL_TIMEOUT_S
         climb = req.vel_ned_m_s[2] is not None and req.vel_ned_m_s[2] < -CLIMB_LIFTS_M_S
-        if self.armed and not self.flying and (t.pos[2] < -NEAR_GROUND_M or climb):
+        if self.armed and not self.flying and (t.pos_ned_m[2] < -NEAR_GROUND_M or climb):
             self.flying, self._ground_s = True, 0.0  # a target in the air, or a climb, lifts off
         return True
 
@@ -424,19 +424,19 @@ class ModeMachine:
         if self.mode not in ATTITUDE_MODES:
             return False
         t = self.target
-        if t.attitude is None:
+        if t.attitude_rad is None:
             t.hold(self._pos, self._yaw)
-            t.attitude = (0.0, 0.0)
+            t.attitude_rad = (0.0, 0.0)
         self._attitude_rates = req.rates_rad_s
         if req.roll_rad is not None and req.pitch_rad is not None:
-            t.attitude = (req.roll_rad, req.pitch_rad)
+            t.attitude_rad = (req.roll_rad, req.pitch_rad)
         t.thrust = req.thrust
         if req.thrust is None:
             if not t.carrot[2]:
-                t.pos[2] = self._pos[2]
-            t.vel[2], t.carrot[2] = -(req.climb_m_s or 0.0), True
+                t.pos_ned_m[2] = self._pos[2]
+            t.vel_ned_m_s[2], t.carrot[2] = -(req.climb_m_s or 0.0), True
         else:
-            t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
+            t.pos_ned_m[2], t.vel_ned_m_s[2], t.carrot[2] = self._pos[2], 0.0, False
         t.set_heading(req.yaw_rad, req.yaw_rate_rad_s, self._yaw)
         self.roi_ned_m, self.face_target, self.takeoff_active = None, False, False
         self._vel_until_s = self._now_s + VEL_TIMEOUT_S
@@ -448,11 +448,11 @@ class ModeMachine:
     def _level_off(self) -> None:
         """Angle control without a fresh target: level, holding the altitude and heading."""
         t = self.target
-        t.attitude, t.thrust, self._attitude_rates = (0.0, 0.0), None, None
-        t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
+        t.attitude_rad, t.thrust, self._attitude_rates = (0.0, 0.0), None, None
+        t.pos_ned_m[2], t.vel_ned_m_s[2], t.carrot[2] = self._pos[2], 0.0, False
         if t.yaw_carrot:
-            t.yaw, t.yaw_rate, t.yaw_carrot = self._yaw, 0.0, False
-        t.yaw_rate = 0.0
+            t.yaw_rad, t.yaw_rate_rad_s, t.yaw_carrot = self._yaw, 0.0, False
+        t.yaw_rate_rad_s = 0.0
 
     def hold_here(self) -> None:
         """Stop (at the guidance's deceleration limits) and hold there (a refused GUIDED mask);
@@ -485,33 +485,33 @@ class ModeMachine:
         self.rtl_stage = RtlStage.OFF
         if not self.flying:
             self._lift_off(z_ned_m)
-        elif z_ned_m < self.target.pos[2]:
+        elif z_ned_m < self.target.pos_ned_m[2]:
             self.target.stop_carrots()
-            self.target.pos[2] = z_ned_m
+            self.target.pos_ned_m[2] = z_ned_m
 
     def change_altitude(self, z_ned_m: float) -> None:
         """Climb or descend to ``z_ned_m`` (NED, m), horizontally where the target is."""
         self.rtl_stage = RtlStage.OFF
         self.target.stop_carrots()
-        self.target.pos[2] = z_ned_m
+        self.target.pos_ned_m[2] = z_ned_m
 
     def fly_to(self, pos_ned_m: Vec3, yaw_rad: float | None = None) -> None:
         """Fly to a position (NED, m) and hold there, at heading ``yaw_rad`` (rad), or None: as
         WP_YAW_BEHAVIOR says."""
         self.rtl_stage = RtlStage.OFF
         self.face_target = yaw_rad is None
-        self.target.hold(pos_ned_m, self.target.yaw if yaw_rad is None else wrap_pi(yaw_rad))
+        self.target.hold(pos_ned_m, self.target.yaw_rad if yaw_rad is None else wrap_pi(yaw_rad))
 
     def face(self, yaw_rad: float) -> None:
         """Turn to a heading (rad) where the vehicle is held (it ends an ROI and WP_YAW_BEHAVIOR)."""
         self.roi_ned_m, self.face_target = None, False
         t = self.target
-        t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(yaw_rad), 0.0, False
+        t.yaw_rad, t.yaw_rate_rad_s, t.yaw_carrot = wrap_pi(yaw_rad), 0.0, False
 
     def start_landing(self) -> None:
         """Descend here as LAND does; the vehicle disarms on touchdown."""
         t = self.target
-        t.hold((t.pos[0], t.pos[1], self._pos[2]), t.yaw)
+        t.hold((t.pos_ned_m[0], t.pos_ned_m[1], self._pos[2]), t.yaw_rad)
         self.rtl_stage = RtlStage.LAND
         self._descend()
 
@@ -522,7 +522,7 @@ class ModeMachine:
         self._rtl_to = to = home if self.rtl_destination is None else self.rtl_destination(self._pos)
         alt_m = min(max(self.nav.rtl_alt_m, home[2] - to[2]), self.rtl_ceiling_m)
         self.rtl_stage = RtlStage.CLIMB
-        self.target.pos[2] = min(self._pos[2], home[2] - alt_m)
+        self.target.pos_ned_m[2] = min(self._pos[2], home[2] - alt_m)
 
     # ------------------------------------------------------------------ stepping
 
@@ -553,7 +553,7 @@ class ModeMachine:
         else:
             self._auto_yaw(pos_ned_m)
         t.advance(dt_s, pos_ned_m, yaw_rad)
-        if self.takeoff_active and abs(pos_ned_m[2] - t.pos[2]) < TAKEOFF_DONE_M:
+        if self.takeoff_active and abs(pos_ned_m[2] - t.pos_ned_m[2]) < TAKEOFF_DONE_M:
             self.takeoff_active = False
             self.notify(mavlink.MAV_SEVERITY_INFO, "Takeoff complete")
         return t.setpoint()
@@ -563,7 +563,7 @@ class ModeMachine:
         dn, de = point_ned_m[0] - pos_ned_m[0], point_ned_m[1] - pos_ned_m[1]
         if math.hypot(dn, de) > near_m:
             t = self.target
-            t.yaw, t.yaw_rate, t.yaw_carrot = math.atan2(de, dn), 0.0, False
+            t.yaw_rad, t.yaw_rate_rad_s, t.yaw_carrot = math.atan2(de, dn), 0.0, False
 
     def _auto_yaw(self, pos_ned_m: Vec3) -> None:
         """WP_YAW_BEHAVIOR for a target without a heading (GUIDED, AUTO, RTL's return)."""
@@ -577,12 +577,12 @@ class ModeMachine:
             vn, ve = self._vel[0], self._vel[1]
             if math.hypot(vn, ve) > COURSE_MIN_M_S:
                 t = self.target
-                t.yaw, t.yaw_rate, t.yaw_carrot = math.atan2(ve, vn), 0.0, False
+                t.yaw_rad, t.yaw_rate_rad_s, t.yaw_carrot = math.atan2(ve, vn), 0.0, False
             return
-        self._look_at(pos_ned_m, self.target.pos, LOOK_NEAR_M)
+        self._look_at(pos_ned_m, self.target.pos_ned_m, LOOK_NEAR_M)
 
     def _detect_landing(self, dt_s: float) -> None:
-        if self._on_ground and not self.takeoff_active and self.target.pos[2] > -NEAR_GROUND_M:
+        if self._on_ground and not self.takeoff_active and self.target.pos_ned_m[2] > -NEAR_GROUND_M:
             self._ground_s += dt_s
         else:
             self._ground_s = 0.0
@@ -626,7 +626,7 @@ class ModeMachine:
         t, g = self.target, self.config.guidance
         height = -self._pos[2]
         t.carrot[2] = True
-        t.vel[2] = g.speed_down_max_m_s if height > LAND_FAST_ABOVE_M else self.nav.land_speed_m_s
+        t.vel_ned_m_s[2] = g.speed_down_max_m_s if height > LAND_FAST_ABOVE_M else self.nav.land_speed_m_s
 
     def _update_mode(self, dt_s: float) -> None:
         """The current mode's step (:data:`MODE_STEPS`)."""
@@ -638,14 +638,14 @@ class ModeMachine:
         """GUIDED and GUIDED_NOGPS: an attitude target levels off after VEL_TIMEOUT_S without a
         repeat (rates alone are integrated into it); velocity carrots stop likewise."""
         t = self.target
-        if t.attitude is not None:
-            if self._now_s > self._vel_until_s and (t.attitude != (0.0, 0.0) or t.thrust is not None
+        if t.attitude_rad is not None:
+            if self._now_s > self._vel_until_s and (t.attitude_rad != (0.0, 0.0) or t.thrust is not None
                                                     or t.carrot[2] or t.yaw_carrot):
                 self._level_off()
             elif self._attitude_rates is not None:
                 lim = self.config.guidance.tilt_max_rad
-                t.attitude = tuple(min(max(a + r * dt_s, -lim), lim)
-                                   for a, r in zip(t.attitude, self._attitude_rates))
+                t.attitude_rad = tuple(min(max(a + r * dt_s, -lim), lim)
+                                   for a, r in zip(t.attitude_rad, self._attitude_rates))
         elif self.mode == Mode.GUIDED and self._now_s > self._vel_until_s and (any(t.carrot) or t.yaw_carrot):
             t.stop_carrots()
 
@@ -685,9 +685,9 @@ class ModeMachine:
         ve = (sy * x + cy * y) * g.speed_xy_max_m_s
         for i, v in ((0, vn), (1, ve)):
             if v != 0.0:
-                t.vel[i], t.carrot[i] = v, True
+                t.vel_ned_m_s[i], t.carrot[i] = v, True
             elif t.carrot[i]:
-                t.vel[i], t.carrot[i] = 0.0, False
+                t.vel_ned_m_s[i], t.carrot[i] = 0.0, False
         self._climb_stick(z)
         self._yaw_stick(r * g.yaw_rate_max_rad_s)
 
@@ -695,40 +695,40 @@ class ModeMachine:
         """The throttle stick as a climb rate (GDN_SPD_UP / DN at full deflection)."""
         g, t = self.config.guidance, self.target
         if z != 0.0:
-            t.vel[2] = -z * (g.speed_up_max_m_s if z > 0 else g.speed_down_max_m_s)
+            t.vel_ned_m_s[2] = -z * (g.speed_up_max_m_s if z > 0 else g.speed_down_max_m_s)
             t.carrot[2] = True
         elif t.carrot[2]:
-            t.vel[2], t.carrot[2] = 0.0, False
+            t.vel_ned_m_s[2], t.carrot[2] = 0.0, False
 
     def _yaw_stick(self, rate_rad_s: float) -> None:
         t = self.target
         if rate_rad_s != 0.0:
-            t.yaw_rate, t.yaw_carrot = rate_rad_s, True
+            t.yaw_rate_rad_s, t.yaw_carrot = rate_rad_s, True
         elif t.yaw_carrot:
-            t.yaw_rate, t.yaw_carrot = 0.0, False
+            t.yaw_rate_rad_s, t.yaw_carrot = 0.0, False
 
     def _fly_attitude_sticks(self, x: float, y: float, z: float, r: float, dt_s: float) -> None:
         """STABILIZE, ACRO, ALT_HOLD: forward x, right y, throttle z, yaw r, each -1..1."""
         g, t = self.config.guidance, self.target
         lim = g.tilt_max_rad
-        if t.attitude is None:
+        if t.attitude_rad is None:
             t.hold(self._pos, self._yaw)
-            t.attitude = (0.0, 0.0)
+            t.attitude_rad = (0.0, 0.0)
         if self.mode == Mode.ACRO:  # rates, levelling when centred, within ANGLE_MAX
-            roll, pitch = t.attitude
+            roll, pitch = t.attitude_rad
             roll += (y * ACRO_RP_RATE_RAD_S if y else -ACRO_LEVEL_1_S * roll) * dt_s
             pitch += (-x * ACRO_RP_RATE_RAD_S if x else -ACRO_LEVEL_1_S * pitch) * dt_s
-            t.attitude = (min(max(roll, -lim), lim), min(max(pitch, -lim), lim))
+            t.attitude_rad = (min(max(roll, -lim), lim), min(max(pitch, -lim), lim))
             self._yaw_stick(r * ACRO_Y_RATE_RAD_S)
         else:
-            t.attitude = (y * lim, -x * lim)  # a forward stick pitches the nose down
+            t.attitude_rad = (y * lim, -x * lim)  # a forward stick pitches the nose down
             self._yaw_stick(r * g.yaw_rate_max_rad_s)
         if self.mode == Mode.ALT_HOLD:
             t.thrust = None
             self._climb_stick(z)
             return
         t.thrust = self.throttle_to_thrust(0.5 * (z + 1.0))
-        t.pos[2], t.vel[2], t.carrot[2] = self._pos[2], 0.0, False
+        t.pos_ned_m[2], t.vel_ned_m_s[2], t.carrot[2] = self._pos[2], 0.0, False
 
     def throttle_to_thrust(self, throttle: float) -> float:
         """ArduCopter's manual throttle curve: 0..1 of the stick to 0..1 of the rotors' maximum
@@ -754,16 +754,16 @@ class ModeMachine:
         self._circle_rate += min(max(want - self._circle_rate, -step), step)
         self._circle_angle = wrap_pi(self._circle_angle + self._circle_rate * dt_s)
         a, w = self._circle_angle, self._circle_rate
-        t.pos[0], t.pos[1] = cn + r * math.cos(a), ce + r * math.sin(a)
-        t.vel[0], t.vel[1] = -r * w * math.sin(a), r * w * math.cos(a)
+        t.pos_ned_m[0], t.pos_ned_m[1] = cn + r * math.cos(a), ce + r * math.sin(a)
+        t.vel_ned_m_s[0], t.vel_ned_m_s[1] = -r * w * math.sin(a), r * w * math.cos(a)
         t.carrot[0] = t.carrot[1] = False
-        t.yaw, t.yaw_rate, t.yaw_carrot = wrap_pi(a + math.pi) if r > 0.0 else wrap_pi(a), w, False
+        t.yaw_rad, t.yaw_rate_rad_s, t.yaw_carrot = wrap_pi(a + math.pi) if r > 0.0 else wrap_pi(a), w, False
 
     def _fly_rtl(self) -> None:
         t, to = self.target, self._rtl_to
-        if self.rtl_stage == RtlStage.CLIMB and self._pos[2] <= t.pos[2] + RTL_CLIMB_DONE_M:
+        if self.rtl_stage == RtlStage.CLIMB and self._pos[2] <= t.pos_ned_m[2] + RTL_CLIMB_DONE_M:
             self.rtl_stage = RtlStage.RETURN
-            t.pos[0], t.pos[1] = to[0], to[1]
+            t.pos_ned_m[0], t.pos_ned_m[1] = to[0], to[1]
         elif self.rtl_stage == RtlStage.RETURN:
             dist = math.hypot(self._pos[0] - to[0], self._pos[1] - to[1])
             if dist < RTL_HOME_M and math.hypot(self._vel[0], self._vel[1]) < 0.5:

@@ -229,11 +229,11 @@ def test_timesync_and_ftp_nak(gcs):
 
 def test_duplicate_command_stream_is_harmless(gcs):
     gcs.guided_takeoff(5.0)
-    pos = gcs.ap.modes.target.pos[:]
+    pos = gcs.ap.modes.target.pos_ned_m[:]
     for _ in range(5):
         assert gcs.command(MODE, 1, Mode.GUIDED, confirmation=1).result == A
         assert gcs.command(ARM, 1).result == A
-    assert gcs.ap.modes.target.pos == pos
+    assert gcs.ap.modes.target.pos_ned_m == pos
 
 
 def test_commands_never_crash_on_nan():

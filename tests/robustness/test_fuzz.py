@@ -189,10 +189,10 @@ def test_a_position_target_below_the_ground_is_refused(hovering):
     """A finding of the campaign: a short GLOBAL_INT set point (frame 0, AMSL) read "alt 10 m"
     as 574 m under the ground, and the vehicle took it."""
     ap = hovering.sim.autopilot
-    target = list(ap.modes.target.pos)
+    target = list(ap.modes.target.pos_ned_m)
     hovering.sim.mav.set_position_target_global_int_send(
         0, 1, 1, M.MAV_FRAME_GLOBAL_INT, 0b100111111000, -353632610, 1491652300, 10.0,
         0, 0, 0, 0, 0, 0, 0, 0)
-    assert ap.modes.target.pos == target
+    assert ap.modes.target.pos_ned_m == target
     hovering.sim.step()
     assert any("below the ground" in t.text for t in hovering.sim.drain("STATUSTEXT"))
