@@ -6,7 +6,7 @@
 - :meth:`Autopilot.connect` when a peer appears (a udpout destination, a new sender),
 - :meth:`Autopilot.handle` for every decoded message, with the peer it came from,
 - :meth:`Autopilot.tick` once per control period (the vehicle steps every tick; modes,
-  battery and failsafes every 1/GUIDANCE_HZ, holding the set point in between),
+  battery and failsafes every 1/SLOW_LOOP_HZ, holding the set point in between),
 
 and sends what they return: ``(peer, message)`` pairs, peer None meaning every peer. No
 clock and no socket is touched here; :attr:`time_s` is simulation time, advanced only by
@@ -67,7 +67,7 @@ REBOOT_S = 2.0          # simulation seconds of silence while the autopilot rebo
 QUIET_MESSAGES = frozenset(("SYSTEM_TIME", "RADIO_STATUS", "RADIO", "COMMAND_ACK", "STATUSTEXT",
                             "PING", "ONBOARD_COMPUTER_STATUS", "GPS_RTCM_DATA"))
 UNSUPPORTED_TOLD_KEPT = 64  # message types told "not supported"; beyond, no more are told
-GUIDANCE_HZ = 100.0   # modes, battery and failsafes run at about this rate; physics every tick
+SLOW_LOOP_HZ = 100.0  # the slow loop (modes, battery, failsafes, fence) runs at about this rate; physics every tick
 FTP_NAK, FTP_OPEN_RO = 129, 4
 FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
 
@@ -139,7 +139,7 @@ class Autopilot:
         self._last_setpoint: Setpoint | None = None
         self._last_bits = b""  # _last_setpoint's block, packed (_setpoint_to_fly)
         self._published = (self.modes.mode, self.modes.armed)
-        self._every = max(1, round(tree.config.sim.rate_hz / GUIDANCE_HZ))
+        self._every = max(1, round(tree.config.sim.rate_hz / SLOW_LOOP_HZ))
         self._phase = -1  # the first tick runs the slow loop
 
     # ------------------------------------------------------------------ the runtime's calls
@@ -183,7 +183,7 @@ class Autopilot:
         return (out or []) + self._drain()
 
     def tick(self, dt_s: float) -> list[Out]:
-        """Step the vehicle by ``dt_s`` (and, at GUIDANCE_HZ, the modes, battery and failsafes);
+        """Step the vehicle by ``dt_s`` (and, at SLOW_LOOP_HZ, the modes, battery and failsafes);
         the messages now due."""
         if self._rebooting_s > 0.0:
             self._rebooting_s -= dt_s
