@@ -14,8 +14,10 @@ while the loop waits for the next tick is handled at once (within the same bound
 command is answered without waiting for a tick.
 
 Nothing a peer sends stops the loop: a datagram, a tick or a hook that raises is a fault for
-the autopilot to count and report (``Autopilot.fault``), and the loop goes on. A sender
-becomes a peer on its first valid frame (:meth:`Runtime._datagram`, :meth:`UdpLink.admit`).
+the autopilot to count and report (``Autopilot.fault``), and the loop goes on. Decoding,
+handling and encoding are the :class:`~mavhexa.link.session.PeerSession`'s; this shell moves
+its frames to and from the links, and decides whether a stranger has room to become a peer
+(:meth:`Runtime._datagram`, :meth:`UdpLink.admit`).
 After every batch the log's and the parameter file's write failures (``fault``) are told to
 the autopilot (a STATUSTEXT, a pre-arm failure), and the first traceback of each new kind of
 fault goes to standard error.
@@ -42,6 +44,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.link.codec import CodecStats, PeerCodec
 from mavhexa.link.paramfile import ParamStore
+from mavhexa.link.session import PeerSession
 from mavhexa.link.signing import timestamp_from_unix, unsigned_frame
 from mavhexa.link.tlog import TlogWriter
 from mavhexa.link.udp import UdpLink
@@ -53,8 +56,6 @@ ERRORS_KEPT = 20000      # tick-time errors kept for percentiles
 RTF_WINDOW_S = 1.0       # wall time over which the real-time factor is measured
 PAUSED_POLL_S = 0.01     # while paused: how often the loop reads the sockets
 TIMER_RESOLUTION_S = 0.001  # epoll waits whole milliseconds
-
-Peer = tuple[int, tuple[str, int]]  # (link index, address)
 
 
 @dataclass
@@ -101,10 +102,7 @@ class Runtime:
         self.speedup = speedup
         self._clock, self._epoch = clock, epoch
         self._epoch_us = int(epoch() * 1e6)
-        self._run_s = 0.0  # simulation time run, for the tlog (never goes back at a reset or reboot)
-        self.codecs: dict[Peer, PeerCodec] = {}
-        # a sender that is not a peer yet is decoded by its link's stranger codec
-        self._strangers = [self._codec(i, False) for i in range(len(links))]
+        self.session = PeerSession(autopilot, log=self._log if tlog is not None else None)
         self._log_codec = PeerCodec(autopilot.sysid, autopilot.compid, on_fault=autopilot.fault)
         self.stats = RuntimeStats()
         self._next_link = 0
@@ -121,7 +119,7 @@ class Runtime:
         loop = asyncio.get_running_loop()
         for i, link in enumerate(self.links):
             if link.fixed is not None:
-                self._add_peer((i, link.fixed))
+                self.session.connect((i, link.fixed), trusted=link.trusts(link.fixed), link_id=i)
             link.on_datagram = lambda: self._wake(loop)
         period = self.dt_s / self.speedup if math.isfinite(self.speedup) else 0.0
         clock, stats = self._clock, self.stats
@@ -187,12 +185,10 @@ class Runtime:
         """One tick of the autopilot, and what it sends. An exception here (the flight core
         itself failed) is a fault like any other: counted and reported, the loop goes on."""
         try:
-            out = self.ap.tick(self.dt_s)
+            self.session.tick(self.dt_s)
         except Exception as exc:  # noqa: BLE001 - the loop must not stop
             self.ap.fault("in the flight core", exc)
-            return
-        self._run_s += self.dt_s
-        self._send(out)
+        self._transmit()
 
     def _wake(self, loop: asyncio.AbstractEventLoop) -> None:
         """A datagram arrived: handle the inbox as soon as the loop is free (once per burst)."""
@@ -242,16 +238,6 @@ class Runtime:
 
     # ------------------------------------------------------------------ datagrams
 
-    def _codec(self, link_index: int, trusted: bool) -> PeerCodec:
-        return PeerCodec(self.ap.sysid, self.ap.compid, self.ap.signing, link_id=link_index,
-                         trusted=trusted, on_fault=self.ap.fault)
-
-    def _add_peer(self, peer: Peer) -> PeerCodec:
-        trusted = self.links[peer[0]].trusts(peer[1])
-        codec = self.codecs[peer] = self._codec(peer[0], trusted)
-        self.ap.connect(peer, trusted=trusted)
-        return codec
-
     def _pump(self) -> bool:
         """Handle up to INPUT_PER_TICK queued datagrams, taking the links in turn; whether any
         are still queued."""
@@ -270,6 +256,7 @@ class Runtime:
                 self._datagram(i, link, data, addr)
             except Exception as exc:  # noqa: BLE001 - no datagram may stop the loop
                 self.ap.fault("receiving a datagram", exc)
+            self._transmit()
         return budget == 0 and any(link.inbox for link in links)
 
     def _datagram(self, i: int, link: UdpLink, data: bytes, addr: tuple[str, int]) -> None:
@@ -277,63 +264,42 @@ class Runtime:
         valid frame (with a signing key: its first signed frame, unless the link is trusted)
         if the link has room (:meth:`UdpLink.admit`); until then it gets nothing."""
         self.stats.datagrams += 1
-        peer = (i, addr)
-        codec = self.codecs.get(peer)
-        stranger = codec is None
-        if stranger:
-            codec = self._strangers[i]
-            codec.trusted = link.trusts(addr)
-        msgs = codec.decode(data)
-        for reason, count in codec.dropped.items():
-            self.ap.rejected(reason, count)
+        peer, session = (i, addr), self.session
+        if peer in session:
+            if session.receive_data(peer, data):
+                link.heard(addr, self._clock())
+            return
+        trusted = link.trusts(addr)
+        msgs = session.receive_stranger(data, trusted)
         if not msgs:
             return
-        now = self._clock()
-        if not stranger:
-            link.heard(addr, now)
-        else:
-            if self.ap.signing.active and not codec.trusted and not any(m._signed for m in msgs):
-                self.ap.rejected("stranger", len(msgs))
-                return
-            admitted, evicted = link.admit(addr, now)
-            if evicted is not None:
-                self.codecs.pop((i, evicted), None)
-                self.ap.disconnect((i, evicted))
-            if not admitted:
-                self.ap.rejected("peer_limit", len(msgs))
-                return
-            mavlink1 = codec.mavlink1
-            codec = self._add_peer(peer)
-            codec.mavlink1 = mavlink1
-        for msg in msgs:
-            if self.tlog is not None and msg.get_type() != "SETUP_SIGNING":  # never log a key
-                self.tlog.write(self._stamp_us(), unsigned_frame(msg))
-            self._send(self.ap.handle(msg, peer))
-
-    def _send(self, out: list[tuple[Any, Any]]) -> None:
-        if not out:
+        admitted, evicted = link.admit(addr, self._clock())
+        if evicted is not None:
+            session.disconnect((i, evicted))
+        if not admitted:
+            self.ap.rejected("peer_limit", len(msgs))
             return
-        logged: set[int] = set()
-        for peer, msg in out:
-            targets = self.codecs if peer is None else (peer,)
-            for target in targets:
-                codec = self.codecs.get(target)
-                frame = None if codec is None else codec.encode(msg)
-                if frame is not None:
-                    self.links[target[0]].send(frame, target[1])
-            if self.tlog is not None and id(msg) not in logged:
-                logged.add(id(msg))
-                frame = self._log_codec.encode(msg)
-                if frame is not None:
-                    self.tlog.write(self._stamp_us(), frame)
+        session.admit(peer, msgs, trusted, link_id=i)
+
+    def _transmit(self) -> None:
+        """Hand every frame the session encoded to the link of its peer."""
+        for (link_index, addr), frame in self.session.all_data_to_send():
+            self.links[link_index].send(frame, addr)
+
+    def _log(self, msg: Any, incoming: bool) -> None:
+        """The tlog record of one message: as received (signature stripped), or as we send it
+        (unsigned, our own sequence)."""
+        frame = unsigned_frame(msg) if incoming else self._log_codec.encode(msg)
+        if frame is not None:
+            self.tlog.write(self._stamp_us(), frame)
 
     def _stamp_us(self) -> int:
         """tlog time: the wall clock at the start plus the simulation time run (a reset or a
         reboot restarts the vehicle's clock, not the log's)."""
-        return self._epoch_us + int(self._run_s * 1e6)
+        return self._epoch_us + int(self.session.ticked_s * 1e6)
 
     def codec_stats(self) -> list[CodecStats]:
-        return [c.stats for c in (*self.codecs.values(), *self._strangers)]
+        return self.session.codec_stats()
 
 
 class SimControl:

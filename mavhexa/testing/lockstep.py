@@ -1,7 +1,7 @@
 """The vehicle in-process and in lockstep: no sockets, no clock, deterministic.
 
 :class:`LockstepSim` drives the same :class:`~mavhexa.autopilot.autopilot.Autopilot` the
-``mavhexa`` process runs, with the same codec, so what a test sends and receives are real
+``mavhexa`` process runs, through the same :class:`~mavhexa.link.session.PeerSession`, so what a test sends and receives are real
 MAVLink frames. Time moves only when the test asks: :meth:`advance` steps whole ticks, and
 :meth:`recv_match` steps until a message arrives. Use it like a pymavlink connection::
 
@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
 from mavhexa.autopilot.params import ParamRegistry, Tree
-from mavhexa.link.codec import PeerCodec
+from mavhexa.link.session import PeerSession
 from mavhexa.params import Config
 
 PEER = "lockstep"  # the one peer: the test
@@ -61,15 +61,14 @@ class LockstepSim:
             tree = registry.set(tree, name, value)
         self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed)
         self.dt_s = 1.0 / tree.config.sim.rate_hz
-        self._codec = PeerCodec(sysid, signing=self.autopilot.signing, trusted=trusted,
-                                on_fault=self.autopilot.fault)
+        self._session = PeerSession(self.autopilot)
         self._rx = mavlink.MAVLink(None, GCS_SYSID, GCS_COMPID)  # parses what the vehicle sends
         self._rx.robust_parsing = True
         self.mav = mavlink.MAVLink(_ToVehicle(self), GCS_SYSID, GCS_COMPID)
         self.target_system, self.target_component = sysid, 1
         self.inbox: deque[Any] = deque(maxlen=keep)
         self._tlog = open(tlog, "wb") if tlog is not None else None  # stamped in simulation time
-        self.autopilot.connect(PEER, trusted=trusted)
+        self._session.connect(PEER, trusted=trusted)
 
     @property
     def time_s(self) -> float:
@@ -88,11 +87,8 @@ class LockstepSim:
     def deliver(self, datagram: bytes) -> None:
         """One datagram from the test to the vehicle; its replies land in the inbox. Frames the
         codec refuses are told to the autopilot, as the runtime does."""
-        msgs = self._codec.decode(datagram)
-        for reason, count in self._codec.dropped.items():
-            self.autopilot.rejected(reason, count)
-        for msg in msgs:
-            self._receive(self.autopilot.handle(msg, PEER))
+        self._session.receive_data(PEER, datagram)
+        self._receive()
 
     def send(self, msg: Any) -> None:
         """Send a pymavlink message object (e.g. from ``sim.mav.*_encode(...)``)."""
@@ -100,7 +96,8 @@ class LockstepSim:
 
     def step(self) -> None:
         """One control tick."""
-        self._receive(self.autopilot.tick(self.dt_s))
+        self._session.tick(self.dt_s)
+        self._receive()
 
     def advance(self, seconds: float) -> None:
         """Step whole ticks for ``seconds`` of simulation time."""
@@ -133,11 +130,9 @@ class LockstepSim:
             self._tlog.close()
             self._tlog = None
 
-    def _receive(self, out: list[tuple[Any, Any]]) -> None:
-        for _peer, msg in out:
-            frame = self._codec.encode(msg)
-            if frame is None:  # could not be packed: a fault, counted by the autopilot
-                continue
+    def _receive(self) -> None:
+        """The frames the vehicle sent: logged, parsed into the inbox."""
+        for frame in self._session.data_to_send(PEER):
             if self._tlog is not None:
                 self._tlog.write(struct.pack(">Q", int(self.time_s * 1e6)) + frame)
             for m in self._rx.parse_buffer(frame) or []:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import weakref
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -10,9 +11,11 @@ from pymavlink.dialects.v20 import all as every
 
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.autopilot.params import Tree
-from mavhexa.link.codec import PeerCodec
+from mavhexa.link.session import PeerSession
 
 RATE_HZ = 100.0  # the flight core is stable at 100 Hz; 4x fewer steps than the default
+# id(autopilot) -> its session while a Gcs holds it (a weak key would be kept alive by the value)
+_SESSIONS: weakref.WeakValueDictionary[int, PeerSession] = weakref.WeakValueDictionary()
 
 
 def tree(**settings) -> Tree:
@@ -22,30 +25,53 @@ def tree(**settings) -> Tree:
     return Tree(config, dataclasses.replace(t.settings, **settings))
 
 
+def session_of(ap: Autopilot) -> PeerSession:
+    """The one session of ``ap``, shared by every Gcs on it (each Gcs is one of its peers)."""
+    session = _SESSIONS.get(id(ap))
+    if session is None or session.ap is not ap:
+        session = _SESSIONS[id(ap)] = PeerSession(ap)
+    return session
+
+
 class Gcs:
     """A ground station wired to an Autopilot through real MAVLink frames, no sockets.
 
-    Everything the autopilot sends to this peer (or to all) is packed by the vehicle's codec
-    and parsed here, so every message is checked to encode. ``inbox`` collects them.
+    Its frames go through the vehicle's :class:`PeerSession` (decoded, drops counted, handled),
+    and everything the autopilot sends to this peer (or to all) is encoded there and parsed
+    here, so every message is checked to encode. ``inbox`` collects them. ``trusted``: the
+    peer is on a trusted link (unsigned frames pass a signing key, it may set one up).
     """
 
-    def __init__(self, ap: Autopilot, peer="gcs", sysid: int = 255, compid: int = 190) -> None:
+    def __init__(self, ap: Autopilot, peer="gcs", sysid: int = 255, compid: int = 190,
+                 trusted: bool = False) -> None:
         self.ap, self.peer = ap, peer
         self.tx = mavlink.MAVLink(None, sysid, compid)
         self.rx = every.MAVLink(None, sysid, compid)  # ArduPilot's and the standard-modes messages
         self.rx.robust_parsing = True
-        self.vehicle_side = PeerCodec(ap.sysid, ap.compid)
+        self.session = session_of(ap)
+        self.session.connect(peer, trusted=trusted)
         self.inbox: list = []
-        ap.connect(peer)
 
     def deliver(self, out) -> list:
+        """Encode ``(peer or None, message)`` pairs the autopilot returned; those this peer got."""
+        self.session.send(out)
+        return self._receive()
+
+    def _receive(self, others=()) -> list:
+        """Parse the frames waiting for this peer (and for ``others``, into their inboxes); the
+        messages this peer got. Frames for any other peer are dropped."""
+        frames = self.session.all_data_to_send()
+        for g in others:
+            g._parse(frame for peer, frame in frames if peer == g.peer)
+        return self._parse(frame for peer, frame in frames if peer == self.peer)
+
+    def _parse(self, frames) -> list:
         got = []
-        for peer, msg in out:
-            if peer is None or peer == self.peer:
-                frame = self.vehicle_side.encode(msg)
-                msgs = self.rx.parse_buffer(frame) or []
-                assert len(msgs) == 1 and msgs[0].get_type() == msg.get_type(), msgs
-                got.extend(msgs)
+        for frame in frames:
+            msgs = self.rx.parse_buffer(frame) or []
+            assert len(msgs) == 1 and not isinstance(msgs[0], (every.MAVLink_bad_data,
+                                                               every.MAVLink_unknown)), msgs
+            got.extend(msgs)
         self.inbox.extend(got)
         return got
 
@@ -53,10 +79,8 @@ class Gcs:
         """Send one message; the replies it got at once."""
         frame = msg.pack(self.tx)
         self.tx.seq = (self.tx.seq + 1) % 256
-        out = []
-        for m in self.vehicle_side.decode(bytes(frame)):
-            out += self.ap.handle(m, self.peer)
-        return self.deliver(out)
+        self.session.receive_data(self.peer, bytes(frame))
+        return self._receive()
 
     def command(self, command: int, *params: float, confirmation: int = 0):
         p = (list(params) + [0.0] * 7)[:7]
@@ -78,10 +102,8 @@ class Gcs:
         dt = 1.0 / self.ap.tree.config.sim.rate_hz
         got = []
         for _ in range(int(round(seconds / dt))):
-            out = self.ap.tick(dt)
-            got += self.deliver(out)
-            for other in others:
-                other.deliver(out)
+            self.session.tick(dt)
+            got += self._receive(others)
             if until is not None and until(self.ap):
                 break
         return got

@@ -11,7 +11,6 @@ from mavhexa.autopilot import ratelimit
 from mavhexa.autopilot.autopilot import Autopilot
 from mavhexa.autopilot.modes import Mode
 from mavhexa.autopilot.telemetry import RATE_MAX_HZ
-from mavhexa.link.codec import PeerCodec
 from mavhexa.link.signing import SETUP_TIMESTAMP_MAX, timestamp_from_unix
 from tests.autopilot.conftest import Gcs, tree
 
@@ -22,11 +21,9 @@ T0 = timestamp_from_unix(1.8e9)
 
 def signing_gcs(ap: Autopilot, key: bytes | None, sysid: int = 255, peer="gcs",
                 trusted: bool = False) -> Gcs:
-    """A Gcs whose frames are signed with ``key`` (None: unsigned), decoded by a codec that
-    shares the vehicle's signing state; ``trusted``: on a trusted link."""
-    g = Gcs(ap, peer=peer, sysid=sysid)
-    g.vehicle_side = PeerCodec(ap.sysid, ap.compid, signing=ap.signing, trusted=trusted)
-    ap.connect(peer, trusted=trusted)
+    """A Gcs whose frames are signed with ``key`` (None: unsigned); ``trusted``: on a trusted
+    link."""
+    g = Gcs(ap, peer=peer, sysid=sysid, trusted=trusted)
     if key is not None:
         g.tx.signing.secret_key, g.tx.signing.sign_outgoing = key, True
         g.tx.signing.timestamp, g.tx.signing.link_id = T0, 0
