@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from mavhexa.core import jit, layout as L
-from mavhexa.core.tick import run_batch
+from mavhexa.core.tick import run_batch, run_ticks
 from mavhexa.model.environment import Environment
 from mavhexa.params import Config
 from mavhexa.vehicle import Vehicle
@@ -123,7 +123,11 @@ class Batch:
         left = np.full(len(self), int(ticks), dtype=np.int64)
         need = np.zeros(len(self), dtype=np.int64)
         while True:
-            run_batch(self.st, self.c, self.es, self.ec, self.dt_s, self.armed, left, need)
+            if len(self) == 1:  # no parallel loop: its second thread would only wait
+                left[0], need[0] = run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0],
+                                             self.dt_s, bool(self.armed[0]), int(left[0]))
+            else:
+                run_batch(self.st, self.c, self.es, self.ec, self.dt_s, self.armed, left, need)
             for k in np.flatnonzero(need):  # its noise block is used up
                 self.envs[k].refill()
             if not left.any():

@@ -29,7 +29,7 @@ import math
 
 from mavhexa.core import laws
 from mavhexa.core.guidance import attitude_filter, clamp, thrust_and_tilt, wrap_pi
-from mavhexa.core.jit import kernel
+from mavhexa.core.jit import kernel, standalone_kernel
 from mavhexa.core.layout import (C_CONTROLLER, C_COS_TILT, C_FF, C_FILT_W, C_GAINS, C_GRAV, C_J,
                                  C_KDM, C_KR, C_LAW, C_MASS, C_MIN_UP, C_MODEL, C_OBS_GAIN, C_PID, C_THRUST_MAX,
                                  C_SWITCH, C_TAN_TILT, F_GROUND, GAIN_STRIDE, K_EUL, K_EUL_RATE,
@@ -49,7 +49,7 @@ STA, SIGN = float(Law.STA), float(Switching.SIGN)
 FF_ORACLE, FF_ESTIMATED = float(Feedforward.ORACLE), float(Feedforward.ESTIMATED)
 
 
-@kernel
+@standalone_kernel
 def reset(st):
     """Forget the internal state: filters at the current attitude, observers and integrals zero
     (the shapers are the caller's)."""
@@ -163,7 +163,7 @@ def tilt(st, c, dt):
     return thrust
 
 
-@kernel
+@standalone_kernel
 def limit_tilt(roll, pitch, cos_tilt_max):
     """(roll, pitch) rad scaled down together until cos(roll) cos(pitch) >= cos_tilt_max."""
     if math.cos(roll) * math.cos(pitch) >= cos_tilt_max:
@@ -256,7 +256,7 @@ def update_smc(st, c, dt, paper):
     output(st, c, thrust)
 
 
-@kernel
+@standalone_kernel
 def rate_demand(st, c, axis):
     """The angle P stage of Euler axis 0..2: the Euler-rate demand (rad/s); its surface (with the
     SMC's lambda) into the control block."""
@@ -265,7 +265,7 @@ def rate_demand(st, c, axis):
     return sp_rate + c[C_PID + (P_ANGLE_YAW if axis == 2 else P_ANGLE_RP)] * e
 
 
-@kernel
+@standalone_kernel
 def update_pid(st, c, dt, paper):
     """The cascaded PID baseline."""
     if st[F_GROUND] != 0.0:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from mavhexa.core.jit import kernel
+from mavhexa.core.jit import kernel, standalone_kernel
 
 FT_M = 0.3048                    # metres per foot (the Dryden scale formulas are in feet)
 H_MIN_FT = 10.0                  # altitude range of the low-altitude Dryden form, ft
@@ -98,7 +98,7 @@ ES_SIZE = ES_LAST + SAMPLE_SIZE
 # --------------------------------------------------------------------------- Dryden
 
 
-@kernel
+@standalone_kernel
 def dryden_scales(alt_m, w20_m_s):
     """MIL-HDBK-1797 low-altitude Dryden scales: (L_u, L_v, L_w) m, (sigma_u, sigma_v, sigma_w) m/s.
 
@@ -116,7 +116,7 @@ def dryden_scales(alt_m, w20_m_s):
     return l_uv_m, l_uv_m, h_ft * FT_M, sigma_uv, sigma_uv, sigma_w
 
 
-@kernel
+@standalone_kernel
 def exp_moment(m, x):
     """Integral of s^m exp(-2 s) over [0, x] (integer m >= 0, x >= 0), accurate also for tiny x."""
     if x < SERIES_MAX_X:  # sum_k (-2)^k x^(k+m+1) / (k! (k+m+1)); closed form cancels here
@@ -143,7 +143,7 @@ def exp_moment(m, x):
     return m_factorial / two_pow * (1.0 - math.exp(-2.0 * x) * partial)
 
 
-@kernel
+@standalone_kernel
 def first_order_coeffs(x):
     """Exact step of the unit-variance Gauss-Markov (Dryden u) shape filter, x = dt V / L.
 
@@ -152,7 +152,7 @@ def first_order_coeffs(x):
     return math.exp(-x), math.sqrt(-math.expm1(-2.0 * x))
 
 
-@kernel
+@standalone_kernel
 def second_order_coeffs(x):
     """Exact step of the unit-variance Dryden v/w shape filter, x = dt V / L > 0.
 
@@ -172,7 +172,7 @@ def second_order_coeffs(x):
     return a, a * x, l11, q12 / l11, math.sqrt(det / q11)
 
 
-@kernel
+@standalone_kernel
 def dryden_retune(es, airspeed_m_s, h_ft, dt_s):
     """Sigmas and filter coefficients of es for airspeed V (m/s), altitude h (ft) and step dt (s).
 
@@ -216,7 +216,7 @@ def noise_used_up(es):
     return 0
 
 
-@kernel
+@standalone_kernel
 def dryden_start(es):
     """Start es's shape states in their stationary distribution (five numbers from the block).
 

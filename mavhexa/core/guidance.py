@@ -27,8 +27,13 @@ TWO_PI = 2.0 * math.pi
 
 @kernel
 def wrap_pi(angle_rad):
-    """An angle wrapped to [-pi, pi) (numba's float % follows Python's)."""
-    return (angle_rad + PI) % TWO_PI - PI
+    """An angle wrapped to [-pi, pi) (numba's float % follows Python's). An angle already in
+    range skips the % (a call to fmod), with the same bits: the remainder of a value in
+    [0, 2 pi) is that value."""
+    a = angle_rad + PI
+    if 0.0 <= a < TWO_PI:
+        return a - PI
+    return a % TWO_PI - PI
 
 
 @kernel

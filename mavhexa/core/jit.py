@@ -7,7 +7,15 @@ run as plain Python on lists of floats, with the same arithmetic and so the same
 avoids what the two disagree on (``sum``, ``math.hypot``, ``**``, ``min``/``max`` with NaN).
 
 numba keeps Python's error model here: a float division by zero raises ZeroDivisionError in
-both modes.
+both modes. (numpy's model, which drops the zero test, was faster while the tick was a tree of
+calls, but once they are inlined it is slower: the tests' branches keep LLVM from turning the
+tick's guarded divisions and square roots into unconditional ones on the critical path.)
+
+Two decorators: :func:`kernel` for the functions of the tick, which numba inlines into their
+compiled callers (a call between compiled functions passes every array as seven words and
+checks an error status afterwards), and :func:`standalone_kernel` for the entry points and the
+big or rarely run parts (the mixer's saturated path, the turbulence retune, the PID and the
+paper model), which stay calls so that the tick compiles in reasonable time.
 """
 
 from __future__ import annotations
@@ -75,28 +83,66 @@ def _start_numba() -> None:
 
 
 if HAVE_NUMBA:
+    if "NUMBA_LOOP_VECTORIZE" not in os.environ:
+        # The core's loops are short (6 rotors, 19 states) and run between scalar stores and
+        # loads of the same buffer: vectorised, they cost more than they save (overlap checks,
+        # remainder loops, vector loads of values just stored one by one, which the CPU cannot
+        # forward). Scalar code has the same bits (numba vectorises no float reductions).
+        # This is numba's setting for the whole process.
+        numba.config.LOOP_VECTORIZE = 0
     _install_core_locators()
     _start_numba()
 
 
-def kernel(fn):
-    """``fn`` compiled (nopython, cached) when numba is on, else ``fn`` itself."""
+def standalone_kernel(fn):
+    """``fn`` compiled (nopython, cached) when numba is on, else ``fn`` itself; compiled
+    callers call it."""
     if not HAVE_NUMBA:
         return fn
     return numba.njit(cache=True)(fn)
 
 
+def kernel(fn):
+    """As :func:`standalone_kernel`, and inlined into compiled callers (numba IR inlining)."""
+    if not HAVE_NUMBA:
+        return fn
+    return numba.njit(cache=True, inline="always")(fn)
+
+
 def parallel_kernel(fn):
-    """As :func:`kernel`, with ``prange`` loops run across the cores."""
+    """As :func:`standalone_kernel`, with ``prange`` loops run across the cores."""
     if not HAVE_NUMBA:
         return fn
     return numba.njit(cache=True, parallel=True)(fn)
 
 
 if HAVE_NUMBA:
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
     prange = numba.prange
+
+    @intrinsic
+    def borrow(typingctx, array):
+        """A view of ``array`` without reference counting (a null meminfo), valid while the
+        caller holds ``array``. numba counts references to an array with an atomic add at
+        assignments and calls, and its pruning leaves dozens of such pairs in a tick; on a
+        borrowed view they do nothing, and the rows of a batch, which share their parent's
+        count, no longer contend for it across the cores."""
+        def codegen(context, builder, sig, args):
+            src = context.make_array(sig.args[0])(context, builder, args[0])
+            view = context.make_array(sig.return_type)(context, builder)
+            for field in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
+                setattr(view, field, getattr(src, field))
+            view.meminfo = cgutils.get_null_value(view.meminfo.type)
+            return view._getvalue()
+        return array(array), codegen
 else:
     prange = range
+
+    def borrow(array):
+        """``array`` itself (plain Python counts its references anyway)."""
+        return array
 
 
 def floats(values):

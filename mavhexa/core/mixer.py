@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from mavhexa.core.jit import floats, kernel
+from mavhexa.core.jit import floats, kernel, standalone_kernel
 
 MOTORS_MAX = 8  # rotors a mixer block holds
 ROWS = 4  # thrust, roll, pitch, yaw
@@ -76,7 +76,7 @@ _X_CACHE = _X_WORK + PINV_WORK  # MIX_CACHE entries of _ENTRY
 MIX_SCRATCH = _X_CACHE + MIX_CACHE * _ENTRY
 
 
-@kernel
+@standalone_kernel
 def pinv(a, a0, lda, rows, cols, out, o, ldo, work, w0):
     """Moore-Penrose pseudo-inverse of a small matrix, by B^+ = B^T (B B^T)^+.
 
@@ -171,7 +171,7 @@ def pinv(a, a0, lda, rows, cols, out, o, ldo, work, w0):
     return rank
 
 
-@kernel
+@standalone_kernel
 def _pinv_pinned(c, m0, nrows, scratch, s0):
     """Scratch offset of the pseudo-inverse (stride 4) of B's first ``nrows`` rows with the
     rotors of the scratch pinned mask removed, computed once per key during a call."""
@@ -206,7 +206,7 @@ def _pinv_pinned(c, m0, nrows, scratch, s0):
     return base + 1
 
 
-@kernel
+@standalone_kernel
 def _solve(c, m0, nrows, scratch, s0):
     """Redistributed pseudo-inverse: omega^2 within bounds meeting the wanted wrench on the first
     ``nrows`` rows (scratch _X_WANT) into scratch _X_U; 1 if found, 0 if out of reach."""
@@ -255,7 +255,7 @@ def _solve(c, m0, nrows, scratch, s0):
     return 0
 
 
-@kernel
+@standalone_kernel
 def _thrust_window(c, m0, a, b, scratch, s0):
     """Interval of thrust scales beta >= 0 with lo <= beta a + b <= hi for every rotor (a, b at
     scratch offsets) into scratch _X_WIN; 1 if there is one, 0 if not."""
@@ -290,7 +290,7 @@ def _thrust_window(c, m0, a, b, scratch, s0):
     return 1 if blo <= bhi * (1.0 + 1e-12) else 0
 
 
-@kernel
+@standalone_kernel
 def _mix_saturated(c, m0, thrust_n, roll_nm, pitch_nm, yaw_nm, out, o, scratch, s0):
     """Steps 2 to 4 of :func:`mix` (same arguments); returns 1."""
     n = int(c[m0 + M_N])

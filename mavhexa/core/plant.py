@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 
-from mavhexa.core.jit import kernel
+from mavhexa.core.jit import kernel, standalone_kernel
 from mavhexa.core.layout import (C_B, C_DAMP_J, C_GRAV, C_INV_M, C_INV_TAU, C_J, C_JR, C_KDM,
                                  C_KR, C_KT, C_MODEL, C_N, C_NX, C_PITCH_K, C_RK2, C_ROLL_K,
                                  C_SPIN, C_W_HI, C_W_LO, C_YAW_K, F_GROUND, K_EUL, K_EUL_RATE,
@@ -132,7 +132,7 @@ def deriv_full(st, x, dx, c):
     st[dx + 12] = (m_r + (jx - jy) * p * q - kr * r + jr * dw_r + mbz) / jz
 
 
-@kernel
+@standalone_kernel
 def deriv_paper(st, x, dx, c, thrust, m_p, m_q, m_r):
     """st[dx:] = d/dt of the paper model's state at st[x:]; (thrust, m_*) is the held
     command's rotor wrench (no motor lag)."""
@@ -195,7 +195,7 @@ def integrate(st, c, dt):
                                            + st[S_K4 + i])
 
 
-@kernel
+@standalone_kernel
 def rest_attitude(st, x, c, yaw):
     """Attitude and rate entries at st[x:] for sitting level with heading yaw (rad)."""
     if c[C_MODEL] == PAPER:

@@ -2,8 +2,9 @@
 
 :func:`tick` is one step of one vehicle: the environment sample, the disturbance truth, the
 reference shaping, the controller, the mixer, the plant and the NaN guard. :func:`run_batch`
-steps N independent vehicles (rows of 2-D buffers) by up to K ticks each, in parallel across
-the cores when compiled; vehicle k of a batch does exactly what :func:`tick` does to it alone.
+steps N independent vehicles (rows of 2-D buffers) by up to K ticks each (:func:`run_ticks`),
+in parallel across the cores when compiled; vehicle k of a batch does exactly what
+:func:`tick` does to it alone.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 from mavhexa.core import control, plant
 from mavhexa.core.environment import env_sample
 from mavhexa.core.guidance import shape, shape_xy
-from mavhexa.core.jit import kernel, parallel_kernel, prange
+from mavhexa.core.jit import borrow, kernel, parallel_kernel, prange, standalone_kernel
 from mavhexa.core.layout import (C_FAILED, C_MIXER, C_N, C_SHAPERS, F_ARMED, F_NAN, F_SATURATED,
                                  F_TIME, K_EUL, K_POS, K_VEL, NAN_REJECT, NEED_NOISE, O_MOMENT,
                                  O_THRUST, S_CMD, S_ENV, S_MIX, S_OUT, S_SCRATCH, S_SHAPER, S_SP,
@@ -19,7 +20,7 @@ from mavhexa.core.layout import (C_FAILED, C_MIXER, C_N, C_SHAPERS, F_ARMED, F_N
 from mavhexa.core.mixer import mix
 
 
-@kernel
+@standalone_kernel
 def hold_reference_here(st):
     """Shapers at the current position and heading, the controller reset (on arming and
     disarming: the reference starts from where the vehicle is)."""
@@ -55,6 +56,7 @@ def tick(st, c, es, ec, dt, armed):
     Returns bits: NEED_NOISE (the environment's noise block is used up: refill it before the
     next tick), NAN_REJECT (the new state was not finite and was dropped).
     """
+    st, c, es, ec = borrow(st), borrow(c), borrow(es), borrow(ec)  # no reference counts
     result = 0
     if env_sample(es, ec, st[F_TIME], dt, st[K_POS], st[K_POS + 1], st[K_POS + 2], st[K_VEL],
                   st[K_VEL + 1], st[K_VEL + 2], st, S_ENV):
@@ -85,17 +87,22 @@ def tick(st, c, es, ec, dt, armed):
     return result
 
 
+@standalone_kernel
+def run_ticks(st, c, es, ec, dt, armed, ticks):
+    """Up to ``ticks`` ticks of dt (s) of one vehicle, stopping early when its noise block is used
+    up. Returns (the ticks still to do, 1 if the noise block wants a refill else 0). The tick
+    is inlined into this loop (as a call from the parallel loop, it would cost a tenth more)."""
+    while ticks > 0:
+        ticks -= 1
+        if tick(st, c, es, ec, dt, armed) & NEED_NOISE:
+            return ticks, 1
+    return 0, 0
+
+
 @parallel_kernel
 def run_batch(st, c, es, ec, dt, armed, left, need):
     """Step each vehicle k (row k of st, c, es, ec) by ``left[k]`` ticks of dt (s), armed where
     ``armed[k]`` is nonzero. A vehicle stops early when its noise block is used up: ``left[k]``
     is then what it has still to do, and ``need[k]`` is 1 until the caller refills it."""
     for k in prange(st.shape[0]):
-        s, cc, e, ecc = st[k], c[k], es[k], ec[k]
-        a = armed[k] != 0.0
-        need[k] = 0
-        while left[k] > 0:
-            left[k] -= 1
-            if tick(s, cc, e, ecc, dt, a) & NEED_NOISE:
-                need[k] = 1
-                break
+        left[k], need[k] = run_ticks(st[k], c[k], es[k], ec[k], dt, armed[k] != 0.0, left[k])

@@ -77,5 +77,12 @@ def test_a_change_to_one_vehicle_of_a_batch_is_its_own():
     assert b.vehicles[1].signals().omega_cmd_rad_s[2] == 0.0
 
 
+def test_a_batch_of_one_flies_as_the_vehicle_alone():
+    b = Batch([CONFIGS[1]], seeds=[SEEDS[1]], pos_ned_m=[START[1]], yaw_rad=[0.1], hovering=True)
+    b.set_setpoints([TARGETS[1][:3]], [TARGETS[1][3]])
+    b.step(TICKS)
+    assert np.array_equal(b.vehicles[0].st, alone(1, TICKS).st)
+
+
 def test_the_docstring_example_runs():
     assert doctest.testmod(mavhexa.batch).failed == 0
