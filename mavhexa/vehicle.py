@@ -58,7 +58,7 @@ class Kinematics(NamedTuple):
 
     pos_ned_m: Vec3
     vel_ned_m_s: Vec3
-    quat: tuple[float, float, float, float]
+    quat_frd_to_ned: tuple[float, float, float, float]  # (w, x, y, z): v_ned = q v_frd q*
     euler_rad: Vec3
     rate_frd_rad_s: Vec3
     euler_rate_rad_s: Vec3

@@ -346,7 +346,7 @@ class Autopilot:
                     mission=self.missions.runner.status(),
                     rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
                     rc_us=self.rc.pulses_us(self.time_s),
-                    accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat), force),
+                    accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat_frd_to_ned), force),
                     state_healthy=healthy, rotors=len(a.motors),
                     fence=self.geofence.status() if fence_on else None)
 

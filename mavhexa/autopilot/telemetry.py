@@ -161,7 +161,7 @@ def attitude(v: View) -> Msg:
 
 def attitude_quaternion(v: View) -> Msg:
     k = v.sig.kin
-    return mavlink.MAVLink_attitude_quaternion_message(_ms(v), *k.quat, *k.rate_frd_rad_s,
+    return mavlink.MAVLink_attitude_quaternion_message(_ms(v), *k.quat_frd_to_ned, *k.rate_frd_rad_s,
                                                        (0.0, 0.0, 0.0, 0.0))
 
 
@@ -210,7 +210,7 @@ def _imu(v: View) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ..
     """The IMU as the vehicle feels it, noise-free: specific force (m/s^2), body rates (rad/s),
     the earth's field in the body frame (gauss)."""
     k = v.sig.kin
-    return v.accel_frd_m_s2, k.rate_frd_rad_s, mat_t_vec(dcm_from_quat(k.quat), MAG_FIELD_NED_G)
+    return v.accel_frd_m_s2, k.rate_frd_rad_s, mat_t_vec(dcm_from_quat(k.quat_frd_to_ned), MAG_FIELD_NED_G)
 
 
 def _milli(values) -> list[int]:

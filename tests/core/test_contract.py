@@ -75,7 +75,7 @@ def test_every_plant_and_controller_keeps_the_contract(case):
     for i in range(int(16.0 / dt)):
         vehicle.step(dt, hold if i * dt < 10.0 else step, env)
     sig = vehicle.signals()
-    assert all(math.isfinite(v) for v in (*sig.kin.pos_ned_m, *sig.kin.vel_ned_m_s, *sig.kin.quat))
+    assert all(math.isfinite(v) for v in (*sig.kin.pos_ned_m, *sig.kin.vel_ned_m_s, *sig.kin.quat_frd_to_ned))
     assert vehicle.nan_rejects == 0 and not sig.on_ground
     assert len(sig.kin.omega_rad_s) == len(sig.omega_cmd_rad_s) == rotors
     assert sig.control is not None and len(sig.control.surfaces) == 6 and sig.mix is not None
