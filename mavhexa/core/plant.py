@@ -4,14 +4,17 @@ Both integrate the plant state (``st[S_X:]``, layouts below) under the rotor-spe
 ``st[S_CMD:]`` held over the step and the environment sample ``st[S_ENV:]`` (wind m/s, force
 N, moment N m, all NED). Both rest on the ground at z = 0 instead of sinking through it.
 
-Full model, state ``[pos_ned_m(3), vel_ned_m_s(3), quat(4), rate_frd_rad_s(3), omega_rad_s(n)]``::
+Full model, state ``[pos_ned_m(3), vel_ned_m_s(3), quat_frd_to_ned(4), rate_frd_rad_s(3),
+omega_rad_s(n)]``, with ``rate`` = (p, q, r) the body rate (FRD, rad/s) and ``w_i`` the rotor
+speeds (rad/s, ``omega_rad_s``)::
 
     m a_ned   = m g e_z - C_b^n (0, 0, T) - k_t (v - v_wind) + F_d
-    J dOmega  = M_T - Omega x J Omega - k_r Omega + J_r w_r (q, -p, 0) + (0, 0, J_r dw_r) + C_n^b M_d
-    dq        = 1/2 q * (0, Omega)                  (exact attitude kinematics, no S ~ I)
+    J drate   = M_T - rate x J rate - k_r rate + J_r w_r (q, -p, 0) + (0, 0, J_r dw_r) + C_n^b M_d
+    dquat     = 1/2 quat * (0, rate)                (exact attitude kinematics, no S ~ I)
     dw_i      = (w_cmd_i - w_i) / tau               (first-order motor lag, w_cmd in limits)
 
-with T = kT sum w_i^2, M_T from the frame table, and w_r = sum s_i w_i.
+with T = kT sum w_i^2, M_T from the frame table, w_r = sum s_i w_i, and ``quat_frd_to_ned``
+(w, x, y, z) the rotation from the body to NED (v_ned = quat v_frd quat*).
 
 Paper model, state ``[pos(3), vel(3), euler_rad(3), euler_rate_rad_s(3), omega(n)]``: the
 paper's Section 4 state space with its typos corrected (corrections 3, 5, 6 in docs/model.md):
