@@ -35,7 +35,8 @@ from mavhexa.vehicle import Vehicle
 
 class Batch:
     """N vehicles, each from its config, start (NED m, rad, hovering or on the ground) and
-    environment seed.
+    environment seed, and optionally its truth (the airframe it really has, where its controller
+    assumes its config's: a model error).
 
     ``dt_s`` defaults to 1 / rate_hz of the first config. Every vehicle starts disarmed;
     :meth:`set_setpoints` arms those it is given.
@@ -45,7 +46,8 @@ class Batch:
                  pos_ned_m: Sequence[Sequence[float]] | None = None,
                  yaw_rad: Sequence[float] | None = None,
                  hovering: bool | Sequence[bool] = False,
-                 dt_s: float | None = None) -> None:
+                 dt_s: float | None = None,
+                 truths: Sequence[Config | None] | None = None) -> None:
         n = len(configs)
         seeds = range(n) if seeds is None else seeds
         pos = [(0.0, 0.0, 0.0)] * n if pos_ned_m is None else pos_ned_m
@@ -55,7 +57,11 @@ class Batch:
             raise ValueError("configs, seeds, pos_ned_m, yaw_rad and hovering must have one entry "
                              "per vehicle")
         self.dt_s = 1.0 / configs[0].sim.rate_hz if dt_s is None else float(dt_s)
-        self.vehicles = [Vehicle(cfg, tuple(p), y, h) for cfg, p, y, h in zip(configs, pos, yaw, hover)]
+        truths = [None] * n if truths is None else list(truths)
+        if len(truths) != n:
+            raise ValueError("truths must have one entry per vehicle")
+        self.vehicles = [Vehicle(cfg, tuple(p), y, h, t)
+                         for cfg, p, y, h, t in zip(configs, pos, yaw, hover, truths)]
         self.envs = [Environment(cfg.environment, np.random.default_rng(s))
                      for cfg, s in zip(configs, seeds)]
         self.armed = np.zeros(n)

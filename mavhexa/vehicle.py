@@ -150,17 +150,20 @@ class Vehicle:
 
     ``st`` and ``c`` are its state and constants buffers (float64 arrays, layouts in
     :mod:`mavhexa.core.layout`); ``x`` is a view of the plant state in them: after editing it,
-    call :meth:`update_kinematics`.
+    call :meth:`update_kinematics`. ``truth`` (default ``config``) is the airframe and rotors
+    it really has, where the controller assumes ``config``'s: a model error (same frame).
     """
 
     def __init__(self, config: Config, pos_ned_m: Vec3 = ZERO3, yaw_rad: float = 0.0,
-                 hovering: bool = False) -> None:
+                 hovering: bool = False, truth: Config | None = None) -> None:
         self.config = config
+        self.truth = truth
         self.motors = config.airframe.motors
         self.failed: frozenset[int] = frozenset()
         self._reallocate = True
-        self.c = constants(config)
-        omega0 = hover_speed_rad_s(config.airframe, len(self.motors)) if hovering else 0.0
+        self.c = constants(config, truth=truth)
+        airframe = (config if truth is None else truth).airframe
+        omega0 = hover_speed_rad_s(airframe, len(self.motors)) if hovering else 0.0
         self.st = initial_state(self.c, pos_ned_m, yaw_rad, omega0,
                                 on_ground=not hovering and pos_ned_m[2] >= 0.0)
         self._nx = state_size(L.Model(int(self.c[L.C_MODEL])), len(self.motors))
@@ -224,7 +227,7 @@ class Vehicle:
         self._pack()
 
     def _pack(self) -> None:
-        self.c[:] = constants(self.config, sorted(self.failed), self._reallocate)
+        self.c[:] = constants(self.config, sorted(self.failed), self._reallocate, self.truth)
 
     # ------------------------------------------------------------------ stepping
 

@@ -15,6 +15,7 @@ from mavhexa.core import plant
 from mavhexa.core.layout import (C_B, C_CONTROLLER, C_COS_TILT, C_DAMP_J, C_FAILED, C_FF,
                                  C_FILT_W, C_GAINS, C_THRUST_MAX, C_GRAV, C_INV_M, C_INV_TAU, C_J, C_JR, C_KDM,
                                  C_KR, C_KT, C_LAW, C_MASS, C_MIN_UP, C_MIXER, C_MODEL, C_N, C_NX,
+                                 C_P_J, C_P_KDM, C_P_KR,
                                  C_OBS_GAIN, C_PID, C_PITCH_K, C_RK2, C_ROLL_K, C_SHAPERS, C_SIZE,
                                  C_SPIN, C_SWITCH, C_TAN_TILT, C_W_HI, C_W_LO, C_YAW_K,
                                  F_GROUND, GAIN_STRIDE, MOTORS_MAX, P_ANGLE_RP,
@@ -34,11 +35,18 @@ def state_size(model: Model, n_rotors: int) -> int:
     return (12 if model == Model.PAPER else 13) + n_rotors
 
 
-def constants(config: Config, failed=(), reallocate: bool = True) -> np.ndarray:
+def constants(config: Config, failed=(), reallocate: bool = True,
+              truth: Config | None = None) -> np.ndarray:
     """The constants buffer of a vehicle flying ``config``, with rotors ``failed`` (0-based)
-    producing nothing; ``reallocate``: the mixer knows about them."""
+    producing nothing; ``reallocate``: the mixer knows about them. ``truth`` (default
+    ``config``) is the airframe and rotors the vehicle really has, while the controller, its
+    observers and the mixer assume ``config``'s: a model error. Its frame must be the same."""
     a, rotor, smc, g, pid = config.airframe, config.rotor, config.smc, config.guidance, config.pid
     motors = a.motors
+    t = config if truth is None else truth
+    ta, trotor = t.airframe, t.rotor
+    if ta.motors != motors or ta.gravity_m_s2 != a.gravity_m_s2:
+        raise ValueError("the truth must have the frame and the gravity of the configuration")
     n = len(motors)
     if n > MOTORS_MAX:
         raise ValueError(f"the core flies at most {MOTORS_MAX} rotors")
@@ -49,20 +57,27 @@ def constants(config: Config, failed=(), reallocate: bool = True) -> np.ndarray:
     c[C_SWITCH] = Switching[smc.switching.upper()]
     c[C_FF] = Feedforward[smc.feedforward.upper()]
     c[C_N], c[C_NX] = n, state_size(model, n)
+    # the controller's model
     c[C_MASS], c[C_GRAV] = a.mass_kg, a.gravity_m_s2
-    c[C_INV_M], c[C_KDM] = 1.0 / a.mass_kg, a.drag_n_s_m / a.mass_kg
-    jx, jy, jz = c[C_J:C_J + 3] = a.inertia_kg_m2
-    c[C_KR], c[C_JR] = a.damping_nm_s_rad, rotor.inertia_kg_m2
-    c[C_INV_TAU] = 1.0 / rotor.time_constant_s
-    kt, kq = a.kt_n_per_rad2_s2, a.kq_nm_per_rad2_s2
-    c[C_KT], c[C_W_LO], c[C_W_HI] = kt, rotor.omega_min_rad_s, rotor.omega_max_rad_s
+    c[C_KDM] = a.drag_n_s_m / a.mass_kg
+    c[C_J:C_J + 3] = a.inertia_kg_m2
+    c[C_KR] = a.damping_nm_s_rad
+    kt = a.kt_n_per_rad2_s2
+    c[C_W_LO], c[C_W_HI] = rotor.omega_min_rad_s, rotor.omega_max_rad_s
+    # the plant's own values
+    c[C_INV_M], c[C_P_KDM] = 1.0 / ta.mass_kg, ta.drag_n_s_m / ta.mass_kg
+    jx, jy, jz = c[C_P_J:C_P_J + 3] = ta.inertia_kg_m2
+    c[C_P_KR], c[C_JR] = ta.damping_nm_s_rad, trotor.inertia_kg_m2
+    c[C_INV_TAU] = 1.0 / trotor.time_constant_s
+    tkt, tkq = ta.kt_n_per_rad2_s2, ta.kq_nm_per_rad2_s2
+    c[C_KT] = tkt
     for i, m in enumerate(motors):
-        x, y = m.position_frd_m(a.arm_m)
-        c[C_ROLL_K + i], c[C_PITCH_K + i] = -y * kt, x * kt
-        c[C_YAW_K + i], c[C_SPIN + i] = m.spin * kq, float(m.spin)
+        x, y = m.position_frd_m(ta.arm_m)
+        c[C_ROLL_K + i], c[C_PITCH_K + i] = -y * tkt, x * tkt
+        c[C_YAW_K + i], c[C_SPIN + i] = m.spin * tkq, float(m.spin)
         c[C_FAILED + i] = float(i in failed)
     c[C_B:C_B + 3] = ((jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz)
-    kr = a.damping_nm_s_rad
+    kr = ta.damping_nm_s_rad
     c[C_DAMP_J:C_DAMP_J + 3] = (-kr / jx, -kr / jy, -kr / jz)
     c[C_MIN_UP] = 0.1 * a.gravity_m_s2
     c[C_TAN_TILT], c[C_COS_TILT] = math.tan(g.tilt_max_rad), math.cos(g.tilt_max_rad)

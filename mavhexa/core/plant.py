@@ -34,8 +34,8 @@ from __future__ import annotations
 import math
 
 from mavhexa.core.jit import kernel, standalone_kernel
-from mavhexa.core.layout import (C_B, C_DAMP_J, C_GRAV, C_INV_M, C_INV_TAU, C_J, C_JR, C_KDM,
-                                 C_KR, C_KT, C_MODEL, C_N, C_NX, C_PITCH_K, C_RK2, C_ROLL_K,
+from mavhexa.core.layout import (C_B, C_DAMP_J, C_GRAV, C_INV_M, C_INV_TAU, C_JR, C_KT, C_MODEL,
+                                 C_N, C_NX, C_P_J, C_P_KDM, C_P_KR, C_PITCH_K, C_RK2, C_ROLL_K,
                                  C_SPIN, C_W_HI, C_W_LO, C_YAW_K, F_GROUND, K_EUL, K_EUL_RATE,
                                  K_OMEGA, K_POS, K_QUAT, K_RATE, S_CLIP, S_CMD, S_ENV, S_K1, S_K2,
                                  S_K3, S_K4, S_X, S_XN, S_XT, T_CP, T_CR, T_CY, T_SP,
@@ -96,7 +96,7 @@ def body_moment_from_ned(qw, qx, qy, qz, mn, me, md):
 @kernel
 def accel_ned(st, x, c, thrust, c13, c23, c33):
     """NED acceleration (m/s^2) of the state at x with thrust (N) along -z_b."""
-    inv_m, kdm = c[C_INV_M], c[C_KDM]
+    inv_m, kdm = c[C_INV_M], c[C_P_KDM]
     tm = thrust * inv_m
     e = S_ENV
     return (-tm * c13 - kdm * (st[x + 3] - st[e]) + st[e + 3] * inv_m,
@@ -109,8 +109,8 @@ def deriv_full(st, x, dx, c):
     """st[dx:] = d/dt of the full model's state at st[x:], under the held command st[S_CLIP:]."""
     qw, qx, qy, qz = st[x + 6], st[x + 7], st[x + 8], st[x + 9]
     p, q, r = st[x + 10], st[x + 11], st[x + 12]
-    jx, jy, jz = c[C_J], c[C_J + 1], c[C_J + 2]
-    kr, jr, inv_tau = c[C_KR], c[C_JR], c[C_INV_TAU]
+    jx, jy, jz = c[C_P_J], c[C_P_J + 1], c[C_P_J + 2]
+    kr, jr, inv_tau = c[C_P_KR], c[C_JR], c[C_INV_TAU]
     w_r, dw_r = 0.0, 0.0
     for i in range(int(c[C_N])):
         w = st[x + 13 + i]
@@ -149,9 +149,9 @@ def deriv_paper(st, x, dx, c, thrust, m_p, m_q, m_r):
     st[dx], st[dx + 1], st[dx + 2] = st[x + 3], st[x + 4], st[x + 5]
     st[dx + 3], st[dx + 4], st[dx + 5] = ax, ay, az
     st[dx + 6], st[dx + 7], st[dx + 8] = dr, dp, dy
-    st[dx + 9] = (m_p + st[e]) / c[C_J] + c[C_B] * dp * dy + c[C_DAMP_J] * dr
-    st[dx + 10] = (m_q + st[e + 1]) / c[C_J + 1] + c[C_B + 1] * dr * dy + c[C_DAMP_J + 1] * dp
-    st[dx + 11] = (m_r + st[e + 2]) / c[C_J + 2] + c[C_B + 2] * dr * dp + c[C_DAMP_J + 2] * dy
+    st[dx + 9] = (m_p + st[e]) / c[C_P_J] + c[C_B] * dp * dy + c[C_DAMP_J] * dr
+    st[dx + 10] = (m_q + st[e + 1]) / c[C_P_J + 1] + c[C_B + 1] * dr * dy + c[C_DAMP_J + 1] * dp
+    st[dx + 11] = (m_r + st[e + 2]) / c[C_P_J + 2] + c[C_B + 2] * dr * dp + c[C_DAMP_J + 2] * dy
     for i in range(int(c[C_N])):
         st[dx + 12 + i] = 0.0
 

@@ -7,6 +7,7 @@ import pytest
 
 import mavhexa.batch
 from mavhexa.batch import Batch
+from mavhexa.core import layout as L
 from mavhexa.model.environment import Environment
 from mavhexa.params import Config
 from mavhexa.vehicle import Setpoint, Vehicle
@@ -86,3 +87,36 @@ def test_a_batch_of_one_flies_as_the_vehicle_alone():
 
 def test_the_docstring_example_runs():
     assert doctest.testmod(mavhexa.batch).failed == 0
+
+
+def _mismatch_flight(feedforward: str, truth_scale: float, seconds: float = 20.0):
+    """Hover at 10 m in calm air with the true mass and inertia ``truth_scale`` times what the
+    controller assumes; the altitude error over the last 5 s (m, RMS)."""
+    cfg = Config.from_dict({"smc": {"feedforward": feedforward}})
+    a = cfg.airframe
+    truth = cfg.replace(airframe=a.replace(mass_kg=a.mass_kg * truth_scale, ixx_kg_m2=a.ixx_kg_m2 * truth_scale,
+                                           iyy_kg_m2=a.iyy_kg_m2 * truth_scale,
+                                           izz_kg_m2=a.izz_kg_m2 * truth_scale))
+    batch = Batch([cfg], seeds=[0], pos_ned_m=[(0.0, 0.0, -10.0)], hovering=True, truths=[truth])
+    batch.set_setpoints(pos_ned_m=[(0.0, 0.0, -10.0)])
+    errs = []
+    for i in range(int(seconds * 100)):
+        batch.step(4)
+        if i >= (seconds - 5.0) * 100:
+            errs.append(batch.pos_ned_m[0, 2] + 10.0)
+    return float(np.sqrt(np.mean(np.square(errs)))), batch
+
+
+def test_a_model_error_is_the_plant_s_alone_and_the_observer_absorbs_it():
+    """The truth changes the plant, not the controller's model: 20 % more mass and inertia than
+    assumed still hovers with the disturbance observer, and only the truth's constants differ."""
+    err_obs, batch = _mismatch_flight("estimated", 1.2)
+    err_none, _ = _mismatch_flight("none", 1.2)
+    assert err_obs < 0.02 and err_obs < err_none
+    exact, plain = Batch([Config()], truths=[None]), Batch([Config()], truths=[Config()])
+    assert np.array_equal(exact.vehicles[0].c, plain.vehicles[0].c)  # no truth, or the config: the same
+    c = batch.vehicles[0].c
+    assert c[L.C_MASS] == Config().airframe.mass_kg  # the controller's model is the config's
+    assert c[L.C_INV_M] == pytest.approx(1.0 / (1.2 * Config().airframe.mass_kg))
+    with pytest.raises(ValueError, match="frame"):
+        Batch([Config()], truths=[Config.from_dict({"airframe": {"frame_type": 1}})])
