@@ -112,10 +112,12 @@ def build_config(name: str) -> Config:
     return Config.from_dict({**CONFIGS[name], "environment": DISTURBANCES})
 
 
-def fly(name: str, seconds: float = 65.0, seed: int = 7) -> Run:
-    """Fly the scenario in configuration ``name``; returns every tick's signals."""
-    config = build_config(name)
-    vehicle = Vehicle(config)
+def fly(name: str, seconds: float = 65.0, seed: int = 7, config: Config | None = None,
+        truth: Config | None = None) -> Run:
+    """Fly the scenario in configuration ``name`` (or ``config``, flying ``truth``: a model
+    error); returns every tick's signals."""
+    config = build_config(name) if config is None else config
+    vehicle = Vehicle(config, truth=truth)
     env = Environment(config.environment, np.random.default_rng(seed))
     dt = 1.0 / config.sim.rate_hz
     n = int(round(seconds / dt))
@@ -144,7 +146,7 @@ def fly(name: str, seconds: float = 65.0, seed: int = 7) -> Run:
     a = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     return Run(name, a["t"], a["pos"], a["sp"], a["eul"], a["eul_sp"], a["yaw_sp"], a["ut"], a["ua"],
                a["w"], a["s"], a["sat"].astype(bool), a["dt"], a["de"],
-               hover_speed_rad_s(config.airframe), wall, vehicle.nan_rejects)
+               hover_speed_rad_s((truth or config).airframe), wall, vehicle.nan_rejects)
 
 
 # ---------------------------------------------------------------------------- metrics

@@ -1,0 +1,146 @@
+"""A Monte Carlo campaign of the paper's scenario: what to compare and what each run draws.
+
+A campaign is a TOML file (every key optional)::
+
+    runs = 200                 # per configuration
+    seed = 1
+    configs = ["smc", "sta", "pid"]   # ground_tools.paper_scenario's configurations
+    seconds = 65.0
+    [spread]
+    wind_speed_m_s = 6.0       # the mean wind, uniform in [0, this], from any direction
+    turbulence_w20_m_s = 4.0   # Dryden W20, uniform in [0, this]
+    force_step_n = 3.0         # a force step, each component uniform in +-this, at a random time
+    moment_step_nm = 0.02      # a moment step likewise
+    gust_n = 6.0               # a 2 s 1 - cos gust of up to this, random direction and time
+    mass_pct = 20.0            # the true mass uniform in +-20 % of what the controller assumes
+    inertia_pct = 30.0         # the true inertia likewise (each axis)
+    drag_pct = 10.0            # k_t
+    damping_pct = 10.0         # k_r
+    motor_tau_pct = 30.0       # the motors' time constant
+    rotor_failure_prob = 0.0   # the chance that one rotor, chosen at random, fails at a random time
+
+Run ``k`` draws from ``numpy.random.default_rng([seed, k])`` alone, and every configuration
+flies the same draw (common random numbers, so configurations are compared on the same
+weather and the same airframes). A run's row is therefore the same whatever the batching, the
+order or the number of workers. The model error is the plant's: the controller flies the
+nominal airframe it is configured with (``Vehicle(truth=...)``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ground_tools.paper_scenario import CONFIGS, DISTURBANCES, build_config
+from mavhexa.params import Config, ConfigError, Params, spec
+
+
+@dataclass(frozen=True)
+class Spread(Params):
+    """How far each drawn quantity ranges (uniform draws; 0 turns one off)."""
+
+    wind_speed_m_s: float = spec(6.0, 0.0, 30.0, unit="m/s")
+    turbulence_w20_m_s: float = spec(4.0, 0.0, 20.0, unit="m/s")
+    force_step_n: float = spec(3.0, 0.0, 50.0, unit="N")
+    moment_step_nm: float = spec(0.02, 0.0, 1.0, unit="N m")
+    gust_n: float = spec(6.0, 0.0, 50.0, unit="N")
+    mass_pct: float = spec(20.0, 0.0, 50.0, unit="%")
+    inertia_pct: float = spec(30.0, 0.0, 50.0, unit="%")
+    drag_pct: float = spec(10.0, 0.0, 50.0, unit="%")
+    damping_pct: float = spec(10.0, 0.0, 50.0, unit="%")
+    motor_tau_pct: float = spec(30.0, 0.0, 80.0, unit="%")
+    rotor_failure_prob: float = spec(0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Campaign(Params):
+    """Runs per configuration, the seed, the configurations, the flight length, the spreads."""
+
+    runs: int = spec(200, 1, 10_000_000)
+    seed: int = spec(1, 0, 2**63 - 1)
+    configs: tuple[str, ...] = ("smc", "sta", "pid")
+    seconds: float = spec(65.0, 1.0, 3600.0, unit="s")
+    spread: Spread = field(default_factory=Spread)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        known = [c for c in CONFIGS if c != "paper"]  # the paper's 20 Hz model has its own dt
+        if not self.configs or any(c not in known for c in self.configs):
+            raise ConfigError(f"configs = {list(self.configs)!r}: each must be one of {', '.join(known)}")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], prefix: str = "", base: Any = None) -> Campaign:
+        """A campaign from its TOML tables; ConfigError names the key."""
+        data = dict(data)
+        configs = data.pop("configs", None)
+        if configs is not None and (not isinstance(configs, list)
+                                    or not all(isinstance(c, str) for c in configs)):
+            raise ConfigError(f"{prefix}configs must be a list of configuration names")
+        campaign = super().from_dict(data, prefix, base)
+        return campaign if configs is None else campaign.replace(configs=tuple(configs))
+
+
+class Draw(NamedTuple):
+    """What run ``run`` of a campaign flies: the environment seed, the configuration's
+    overrides (environment), the truth's scale factors, a rotor failure, and the values drawn
+    (for its row)."""
+
+    run: int
+    env_seed: int
+    environment: dict[str, Any]
+    scales: dict[str, float]        # mass, inertia, drag, damping, motor_tau: true / assumed
+    failure: tuple[int, float] | None  # (rotor index, time s) or None
+    values: dict[str, float]
+
+
+def draw(campaign: Campaign, run: int, rotors: int = 6) -> Draw:
+    """Run ``run``'s draw, from ``default_rng([seed, run])`` alone."""
+    s, T = campaign.spread, campaign.seconds
+    rng = np.random.default_rng([campaign.seed, run])
+    u = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+    wind, wind_from = u(0.0, s.wind_speed_m_s), u(0.0, 2.0 * math.pi)
+    w20 = u(0.0, s.turbulence_w20_m_s)
+    force = [u(-s.force_step_n, s.force_step_n) for _ in range(3)]
+    moment = [u(-s.moment_step_nm, s.moment_step_nm) for _ in range(3)]
+    t_force, t_moment, t_gust = u(0.1 * T, 0.9 * T), u(0.1 * T, 0.9 * T), u(0.1 * T, 0.9 * T - 2.0)
+    gust_dir = u(0.0, 2.0 * math.pi)
+    gust = u(0.0, s.gust_n)
+    scales = {name: 1.0 + u(-pct, pct) / 100.0 for name, pct in (
+        ("mass", s.mass_pct), ("inertia", s.inertia_pct), ("drag", s.drag_pct),
+        ("damping", s.damping_pct), ("motor_tau", s.motor_tau_pct))}
+    fails = rng.uniform() < s.rotor_failure_prob
+    failure = (int(rng.integers(rotors)), u(0.1 * T, 0.9 * T)) if fails else None
+    env_seed = int(rng.integers(2**63))
+    environment = {
+        "wind_speed_m_s": wind, "wind_from_rad": wind_from - 2.0 * math.pi if wind_from > math.pi else wind_from,
+        "turbulence_w20_m_s": w20,
+        "disturbances": [
+            {"kind": "step", "target": "force", "vector_ned": force, "t0_s": t_force},
+            {"kind": "step", "target": "moment", "vector_ned": moment, "t0_s": t_moment},
+            {"kind": "gust", "target": "force", "t0_s": t_gust, "duration_s": 2.0,
+             "vector_ned": [gust * math.cos(gust_dir), gust * math.sin(gust_dir), 0.0]},
+        ]}
+    values = {"wind_speed_m_s": wind, "wind_from_rad": wind_from, "turbulence_w20_m_s": w20,
+              "force_step_n": float(np.linalg.norm(force)), "force_step_t_s": t_force,
+              "moment_step_nm": float(np.linalg.norm(moment)), "moment_step_t_s": t_moment,
+              "gust_n": gust, "gust_t_s": t_gust, **{f"{k}_scale": v for k, v in scales.items()},
+              "failed_rotor": -1 if failure is None else failure[0],
+              "failure_t_s": math.nan if failure is None else failure[1]}
+    return Draw(run, env_seed, environment, scales, failure, values)
+
+
+def configs_of(name: str, d: Draw) -> tuple[Config, Config]:
+    """(what the controller is configured with, the truth it flies) for configuration ``name``."""
+    config = Config.from_dict({**CONFIGS[name], "environment": d.environment})
+    a, r = config.airframe, config.rotor
+    sc = d.scales
+    truth = config.replace(
+        airframe=a.replace(mass_kg=a.mass_kg * sc["mass"], ixx_kg_m2=a.ixx_kg_m2 * sc["inertia"],
+                           iyy_kg_m2=a.iyy_kg_m2 * sc["inertia"], izz_kg_m2=a.izz_kg_m2 * sc["inertia"],
+                           drag_n_s_m=a.drag_n_s_m * sc["drag"],
+                           damping_nm_s_rad=a.damping_nm_s_rad * sc["damping"]),
+        rotor=r.replace(time_constant_s=r.time_constant_s * sc["motor_tau"]))
+    return config, truth
