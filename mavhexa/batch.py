@@ -138,5 +138,3 @@ class Batch:
                 self.envs[k].refill()
             if not left.any():
                 break
-        for v in self.vehicles:
-            v.forget_records()

@@ -22,11 +22,18 @@ message names the dotted key and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, get_args, get_origin, get_type_hints
 
 from mavhexa.model.motors import FRAMES, Motor, frame_motors, supported_frames
+
+
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """A Params class's resolved annotations (resolving them compiles each string: once)."""
+    return get_type_hints(cls)
 
 
 class ConfigError(ValueError):
@@ -95,7 +102,7 @@ class Params:
         if not isinstance(data, dict):
             raise ConfigError(f"{prefix.rstrip('.') or 'config'} must be a table")
         base = cls() if base is None else base
-        hints = get_type_hints(cls)
+        hints = _type_hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         kwargs: dict[str, Any] = {}
         for key, value in data.items():

@@ -10,6 +10,7 @@ several times faster than frozen dataclasses (they are built on every telemetry 
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -170,6 +171,7 @@ class Vehicle:
         self._setpoint: Setpoint | None = None
         self._sp_loaded: Setpoint | None = None
         self._kin: Kinematics | None = None
+        self._kin_at = math.nan  # the simulation time the cached record is of
 
     # ------------------------------------------------------------------ state
 
@@ -180,9 +182,12 @@ class Vehicle:
 
     @property
     def kin(self) -> Kinematics:
-        """The plant state in named form, after the latest step."""
-        if self._kin is None:
+        """The plant state in named form, after the latest step (cached until the buffers step
+        on, by this vehicle or by a batch)."""
+        at = self.st[L.F_TIME]
+        if self._kin is None or at != self._kin_at:
             self._kin = _kin_record(_KIN_RUN.unpack_from(self.st, 8 * _RUN0), len(self.motors))
+            self._kin_at = at
         return self._kin
 
     def update_kinematics(self) -> None:
@@ -253,10 +258,6 @@ class Vehicle:
             env.refill()
         self._kin = None
 
-    def forget_records(self) -> None:
-        """Drop the cached named state (after the buffers were stepped from outside)."""
-        self._kin = None
-
     def signals(self) -> Signals:
         """What happened in the latest step, for telemetry, plots and tests."""
         s = _RUN.unpack_from(self.st, 8 * _RUN0)
@@ -276,8 +277,9 @@ class Vehicle:
         ref = Reference(_part(s, L.S_SHAPER, 3, 3), _part(s, L.S_SHAPER + 1, 3, 3),
                         _part(s, L.S_SHAPER + 2, 3, 3), s[sh + 9], s[sh + 10],
                         s[sh + 11])  # type: ignore[arg-type]
-        if self._kin is None:
-            self._kin = _kin_record(s, n)
+        at = self.st[L.F_TIME]
+        if self._kin is None or at != self._kin_at:
+            self._kin, self._kin_at = _kin_record(s, n), at
         e = L.S_ENV
         env = EnvSample(_part(s, e, 3), _part(s, e + 3, 3), _part(s, e + 6, 3))  # type: ignore[arg-type]
         truth = DisturbanceTruth(_part(s, L.S_TRUTH, 3), _part(s, L.S_TRUTH + 3, 3))  # type: ignore[arg-type]
