@@ -244,8 +244,8 @@ class SmcGains(Params):
     yaw: AxisGains = nested(AxisGains, 3.0, 4.0, 0.8, "smc", 1.0, 0.2)
     switching: str = spec("sat", choices=("sat", "sign"), doc="sign() or boundary layer")
     feedforward: str = spec("estimated", choices=("none", "oracle", "estimated"))
-    observer_lin_rad_s: float = spec(4.0, 0.1, 200.0, unit="rad/s", doc="force observer gain")
-    observer_ang_rad_s: float = spec(8.0, 0.1, 500.0, unit="rad/s", doc="moment observer gain")
+    observer_lin_1_s: float = spec(4.0, 0.1, 200.0, unit="1/s", doc="force observer gain (its bandwidth)")
+    observer_ang_1_s: float = spec(8.0, 0.1, 500.0, unit="1/s", doc="moment observer gain (its bandwidth)")
 
 
 @dataclass(frozen=True)

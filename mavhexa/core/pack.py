@@ -81,7 +81,7 @@ def constants(config: Config, failed=(), reallocate: bool = True,
     c[C_DAMP_J:C_DAMP_J + 3] = (-kr / jx, -kr / jy, -kr / jz)
     c[C_MIN_UP] = 0.1 * a.gravity_m_s2
     c[C_TAN_TILT], c[C_COS_TILT] = math.tan(g.tilt_max_rad), math.cos(g.tilt_max_rad)
-    c[C_OBS_GAIN:C_OBS_GAIN + 2] = (smc.observer_lin_rad_s, smc.observer_ang_rad_s)
+    c[C_OBS_GAIN:C_OBS_GAIN + 2] = (smc.observer_lin_1_s, smc.observer_ang_1_s)
     for i, name in enumerate(AXES):
         axis = getattr(smc, name)
         c[C_LAW + i] = Law[axis.law.upper()]

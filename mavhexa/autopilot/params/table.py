@@ -125,8 +125,8 @@ def _definitions() -> tuple[ParamDef, ...]:
                             doc=f"SMC {axis} axis: {smc_doc[gain]}"))
     d.append(define("SMC_SWITCH", "config.smc.switching"))
     d.append(define("SMC_FF", "config.smc.feedforward"))
-    d.append(define("SMC_OBS_LIN", "config.smc.observer_lin_rad_s"))
-    d.append(define("SMC_OBS_ANG", "config.smc.observer_ang_rad_s"))
+    d.append(define("SMC_OBS_LIN", "config.smc.observer_lin_1_s"))
+    d.append(define("SMC_OBS_ANG", "config.smc.observer_ang_1_s"))
     for prefix, stage in (("PSC_POSXY", "pos_xy"), ("PSC_VELXY", "vel_xy"), ("PSC_POSZ", "pos_z"),
                           ("PSC_VELZ", "vel_z"), ("ATC_ANG_RP", "angle_rp"),
                           ("ATC_ANG_YAW", "angle_yaw"), ("ATC_RAT_RP", "rate_rp"),
