@@ -30,13 +30,12 @@ def fly(campaign: Campaign, name: str, runs: Sequence[int]) -> list[dict]:
     ticks = int(round(campaign.seconds / dt))
     rotors = len(configs[0].airframe.motors)
     hover = np.array([hover_speed_rad_s(t.airframe, rotors) for t in truths])
-    fail_at = {int(round(d.failure[1] / dt)): [] for d in draws if d.failure is not None}
+    fail_at: dict[int, list[tuple[int, int]]] = {}  # tick -> (vehicle, rotor) failing then
     for k, d in enumerate(draws):
         if d.failure is not None:
-            fail_at[int(round(d.failure[1] / dt))].append((k, d.failure[0]))
+            fail_at.setdefault(int(round(d.failure[1] / dt)), []).append((k, d.failure[0]))
     t = np.cumsum(np.full(ticks, dt))  # the time after each step, summed as the vehicle sums it
     hold = hold_mask(t)
-    rows_sp = [r for r in SCHEDULE]
     sq = {m: np.zeros(n) for m in ("alt", "yaw", "horiz")}
     held = 0
     chatter = np.zeros((n, rotors))
@@ -47,9 +46,9 @@ def fly(campaign: Campaign, name: str, runs: Sequence[int]) -> list[dict]:
     row = -1
     for i in range(ticks):
         now = float(batch.time_s[0])
-        while row + 1 < len(rows_sp) and rows_sp[row + 1][0] <= now:
+        while row + 1 < len(SCHEDULE) and SCHEDULE[row + 1][0] <= now:
             row += 1
-            _, north, east, alt, yaw = rows_sp[row]
+            _, north, east, alt, yaw = SCHEDULE[row]
             sp_pos = np.array([north, east, -alt])
             sp_yaw = math.radians(yaw)
             batch.set_setpoints(pos_ned_m=np.tile(sp_pos, (n, 1)), yaw_rad=np.full(n, sp_yaw))

@@ -101,9 +101,9 @@ def _segment_distance(p: Vec2, a: Vec2, b: Vec2) -> float:
 
 
 def item_error(item: Any) -> tuple[int, str] | None:
-    """Why one fence item (MISSION_ITEM_INT fields: ``command``, ``p1``, ``x``, ``y`` degE7) is
-    refused: (MAV_MISSION_* result, text), or None. The order of the items is judged by
-    :func:`sequence_error`."""
+    """Why one fence item (MISSION_ITEM_INT fields: ``command``, ``p1``) is refused: (MAV_MISSION_*
+    result, text), or None. Its latitude and longitude are the mission protocol's to check
+    (``missions.check_latlon``), the order of the items :func:`sequence_error`'s."""
     if item.command not in FENCE_COMMANDS:
         return mavlink.MAV_MISSION_UNSUPPORTED, f"command {item.command} is not a fence item"
     if item.command in (POLYGON_INCLUSION, POLYGON_EXCLUSION):
@@ -112,10 +112,6 @@ def item_error(item: Any) -> tuple[int, str] | None:
     elif item.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION):
         if not (math.isfinite(item.p1) and item.p1 > 0.0):
             return mavlink.MAV_MISSION_INVALID_PARAM1, f"circle radius {item.p1:g} m is not positive"
-    if not abs(item.x) <= 900_000_000:
-        return mavlink.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range"
-    if not abs(item.y) <= 1_800_000_000:
-        return mavlink.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range"
     return None
 
 

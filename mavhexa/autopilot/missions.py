@@ -242,12 +242,17 @@ def check_item(item: MissionItem) -> None:
         if check is not None and not check[0](value):
             raise ItemRefused(error, check[1])
     if positional:
-        if not abs(item.x) <= LAT_MAX_E7:
-            raise ItemRefused(M.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range")
-        if not abs(item.y) <= LON_MAX_E7:
-            raise ItemRefused(M.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range")
+        check_latlon(item)
         if not math.isfinite(item.z):
             raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude must be finite")
+
+
+def check_latlon(item: MissionItem) -> None:
+    """Raise ItemRefused if the item's latitude or longitude (degE7) is out of range."""
+    if not abs(item.x) <= LAT_MAX_E7:
+        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range")
+    if not abs(item.y) <= LON_MAX_E7:
+        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range")
 
 
 def check_flight(item: MissionItem, host: MissionHost) -> None:
@@ -298,19 +303,18 @@ def check_rally_item(item: MissionItem) -> None:
     if item.frame not in POSITION_FRAMES:
         raise ItemRefused(M.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {item.frame} is not supported "
                           "(GLOBAL or GLOBAL_RELATIVE_ALT, and their _INT forms)")
-    if not abs(item.x) <= LAT_MAX_E7:
-        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM5_X, "latitude out of range")
-    if not abs(item.y) <= LON_MAX_E7:
-        raise ItemRefused(M.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range")
+    check_latlon(item)
     if not -32768.0 <= item.z <= 32767.0:
         raise ItemRefused(M.MAV_MISSION_INVALID_PARAM7, "altitude out of range")
 
 
 def check_fence_item(item: MissionItem) -> None:
-    """Raise ItemRefused for a fence item :func:`geofence.item_error` refuses."""
+    """Raise ItemRefused for a fence item :func:`geofence.item_error` refuses, or whose
+    latitude or longitude is out of range."""
     error = geofence.item_error(item)
     if error is not None:
         raise ItemRefused(*error)
+    check_latlon(item)
 
 
 def check_fence(items: tuple[MissionItem, ...]) -> None:
