@@ -4,11 +4,11 @@
 
 Every vehicle here flies the default configuration at 400 Hz, hovering at 10 m in a light
 wind with light turbulence. ``tick_us`` is one ``Vehicle.step`` (environment sample, shaping,
-the controller, the mixer, the plant, all one call into :func:`mavhexa.core.tick.tick`);
+the controller, the mixer, the plant, all one call into :func:`mavhexa.core.flight.tick.tick`);
 ``tick_us_pid`` the same with ``sim.controller = "pid"``; ``tick_us_rotor_failed`` the SMC
 hover after ``fail_rotors([2])``, whose mixer saturates on ``rotor_failed_saturated_fraction``
 of the ticks (counted on a separate run through ``signals()``). ``plant_step_us`` is
-:func:`mavhexa.core.plant.step` alone on a vehicle's buffers at the hover command. Each of
+:func:`mavhexa.core.flight.plant.step` alone on a vehicle's buffers at the hover command. Each of
 these is the median over rounds of the mean wall time per call, after a warm-up.
 
 The breakdown of a tick: ``kernel_tick_us`` (``tick`` looped inside the core, no call from
@@ -56,15 +56,15 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.batch import Batch
-from mavhexa.core import jit, plant
-from mavhexa.core import layout as L
-from mavhexa.core.environment import ES_CURSOR, env_sample
-from mavhexa.core.tick import tick
-from mavhexa.model.environment import Environment
-from mavhexa.model.rotors import hover_speed_rad_s
-from mavhexa.params import Config, EnvironmentParams
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.batch import Batch
+from mavhexa.core.flight import jit, plant
+from mavhexa.core.flight import layout as L
+from mavhexa.core.flight.environment import ES_CURSOR, env_sample
+from mavhexa.core.flight.tick import tick
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.model.rotors import hover_speed_rad_s
+from mavhexa.core.params import Config, EnvironmentParams
+from mavhexa.core.vehicle import Setpoint, Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 HOVER = Setpoint((0.0, 0.0, -10.0), 0.0)
@@ -77,9 +77,9 @@ FIRST_TICK = """if True:
     import time
     t0 = time.perf_counter()
     import numpy as np
-    from mavhexa.model.environment import Environment
-    from mavhexa.params import Config
-    from mavhexa.vehicle import Setpoint, Vehicle
+    from mavhexa.core.model.environment import Environment
+    from mavhexa.core.params import Config
+    from mavhexa.core.vehicle import Setpoint, Vehicle
     cfg = Config()
     v = Vehicle(cfg, (0.0, 0.0, -10.0), 0.0, hovering=True)
     env = Environment(cfg.environment, np.random.default_rng(0))
@@ -146,7 +146,7 @@ def core_buffers(cfg: Config) -> tuple:
 
 
 def plant_step_us(calls: int, rounds: int, warmup: int) -> float:
-    """:func:`mavhexa.core.plant.step` alone at the hover command in PLANT_ENV, us."""
+    """:func:`mavhexa.core.flight.plant.step` alone at the hover command in PLANT_ENV, us."""
     cfg = Config()
     st, c, _, _ = core_buffers(cfg)
     n = len(cfg.airframe.motors)

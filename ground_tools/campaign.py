@@ -35,7 +35,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ground_tools.paper_scenario import CONFIGS, DISTURBANCES, build_config
-from mavhexa.params import Config, ConfigError, Params, spec
+from mavhexa.core.params import Config, ConfigError, Params, spec
 
 
 @dataclass(frozen=True)

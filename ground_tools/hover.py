@@ -5,8 +5,7 @@
 
 from __future__ import annotations
 
-from ground_tools.common import (arm_and_takeoff, connect, fly_schedule,
-                                 land_and_disarm, run_tool, tool_parser)
+from ground_tools.common import arm_and_takeoff, connect, fly_schedule, land_and_disarm, run_tool, tool_parser
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,10 +12,10 @@ import numpy as np
 
 from ground_tools.campaign import Campaign, configs_of, draw
 from ground_tools.paper_scenario import SCHEDULE, hold_mask
-from mavhexa.autopilot.failsafe import CRASH_S, TRACK_LOST_M, TRACK_LOST_S
-from mavhexa.batch import Batch
-from mavhexa.core import layout as L
-from mavhexa.model.rotors import hover_speed_rad_s
+from mavhexa.core.autopilot.failsafe import CRASH_S, TRACK_LOST_M, TRACK_LOST_S
+from mavhexa.core.batch import Batch
+from mavhexa.core.flight import layout as L
+from mavhexa.core.model.rotors import hover_speed_rad_s
 
 METRICS = ("alt_rms_m", "yaw_rms_deg", "horiz_rms_m", "chattering", "saturation_frac")
 

@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from ground_tools.figures import response_axes, save
-from mavhexa.model.environment import Environment
-from mavhexa.model.rotors import hover_speed_rad_s
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.model.rotors import hover_speed_rad_s
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 
 #: (time s, north m, east m, altitude m, yaw deg): the set point from that time on.
 SCHEDULE = (

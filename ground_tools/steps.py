@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ground_tools.common import (arm_and_takeoff, connect, fly_schedule,
-                                 land_and_disarm, run_tool, tool_parser)
+from ground_tools.common import arm_and_takeoff, connect, fly_schedule, land_and_disarm, run_tool, tool_parser
 from ground_tools.paper_scenario import SCHEDULE
 
 

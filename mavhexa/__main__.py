@@ -2,6 +2,6 @@
 
 import sys
 
-from mavhexa.cli import main
+from mavhexa.shell.cli import main
 
 sys.exit(main())

@@ -4,7 +4,7 @@ numba's configuration for it: the loop vectoriser off, the core's functions cach
 of all the core's sources, numba's CPU target started without probing scipy's BLAS.
 
 This is the one module that reads the environment and touches ``sys.modules`` on the core's
-behalf; the core (:mod:`mavhexa.core.jit`) only reads :data:`HAVE_NUMBA`.
+behalf; the core (:mod:`mavhexa.core.flight.jit`) only reads :data:`HAVE_NUMBA`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ except ImportError:
     numba = None
     HAVE_NUMBA = False
 
-CORE_DIR = Path(__file__).resolve().parent / "core"
+CORE_DIR = Path(__file__).resolve().parent / "core" / "flight"
 
 
 def core_stamp() -> tuple:

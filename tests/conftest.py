@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config, EnvironmentParams
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config, EnvironmentParams
 
 
 def pytest_sessionstart(session):
     """Compile the flight core before any test starts a vehicle process: numba caches it on disk,
     but a cold compile takes longer than a process test waits for its first heartbeat."""
-    from mavhexa.core import jit
+    from mavhexa.core.flight import jit
     if jit.HAVE_NUMBA:
-        from mavhexa.vehicle import Setpoint, Vehicle
+        from mavhexa.core.vehicle import Setpoint, Vehicle
         cfg = Config()
         Vehicle(cfg).step(1.0 / cfg.sim.rate_hz, Setpoint((0.0, 0.0, -1.0)),
                           Environment(cfg.environment, np.random.default_rng(0)))

@@ -1,22 +1,19 @@
 """The core is sans-I/O: no clocks, sockets, event loops, threads, files, environment or global
-random state, and no edits of ``sys.modules``. Every module of the pure packages is checked;
-the shells (the runtime, the command line, UDP, the tlog, the parameter and config files, the
-dashboard's server) are the only places that may do any of it."""
+random state, and no edits of ``sys.modules``. Every module under mavhexa/core/ is checked, and
+none of them imports a shell; mavhexa/shell/ (the runtime, the command line, UDP, the tlog, the
+parameter and config files, the dashboard's server) is the only place that may do any of it."""
 
 import ast
 import pathlib
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1] / "mavhexa"
-#: the shell modules (and numba_setup.py, the process's compile switch, which reads the
-#: environment and configures numba for the core): everything else under mavhexa/ but testing/
-#: (the tools for tests) and the entry points is core
-SHELLS = {"cli.py", "runtime.py", "configfile.py", "numba_setup.py", "link/udp.py", "link/tlog.py",
-          "link/paramfile.py", "web/server.py"}
-CORE = sorted(p for p in ROOT.rglob("*.py")
-              if str(p.relative_to(ROOT)) not in SHELLS and p.name != "__main__.py"  # entry points
-              and p.relative_to(ROOT).parts[0] != "testing")
+PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "mavhexa"
+CORE = sorted((PACKAGE / "core").rglob("*.py"))
+#: what lives beside the core and the shells: the package's docstring, ``python -m mavhexa``,
+#: and the process's compile switch (it reads the environment and configures numba for the core)
+TOP_LEVEL = {"__init__.py", "__main__.py", "numba_setup.py"}
+FOLDERS = {"core", "shell", "testing"}
 FORBIDDEN_MODULES = {"asyncio", "socket", "time", "random", "datetime", "threading", "select",
                      "selectors", "subprocess", "os", "pathlib", "shutil", "tempfile", "io",
                      "concurrent", "multiprocessing", "signal"}
@@ -24,14 +21,33 @@ FORBIDDEN_CALLS = {"print", "input", "open"}
 GLOBAL_RANDOM = {"seed", "rand", "randn", "random", "normal", "uniform", "randint", "choice"}
 
 
-def test_the_split_covers_the_package():
-    assert len(CORE) > 40 and all((ROOT / s).is_file() for s in SHELLS)
+def test_the_tree_is_the_core_the_shells_and_the_test_tools():
+    top = {p.name for p in PACKAGE.iterdir() if p.name != "__pycache__"}
+    assert top == TOP_LEVEL | FOLDERS
+    assert len(CORE) > 40
 
 
-@pytest.mark.parametrize("path", CORE, ids=lambda p: str(p.relative_to(ROOT)))
+def _imports(tree: ast.AST):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield node, [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            yield node, [node.module or ""]
+
+
+@pytest.mark.parametrize("path", CORE, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_core_module_imports_no_shell(path):
+    where = str(path.relative_to(PACKAGE))
+    for node, names in _imports(ast.parse(path.read_text())):
+        for name in names:
+            assert not name.startswith(("mavhexa.shell", "mavhexa.testing", "ground_tools")), \
+                f"{where}:{node.lineno} imports {name}"
+
+
+@pytest.mark.parametrize("path", CORE, ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_core_module_does_no_io(path):
     tree = ast.parse(path.read_text())
-    where = str(path.relative_to(ROOT))
+    where = str(path.relative_to(PACKAGE))
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names = [a.name.split(".")[0] for a in node.names]

@@ -4,7 +4,7 @@ import random
 import numpy as np
 import pytest
 
-from mavhexa import frames as fr
+from mavhexa.core import frames as fr
 
 
 def random_euler(rng):

@@ -2,10 +2,10 @@ import math
 
 import pytest
 
-from mavhexa.model.motors import HEXA_PLUS, frame_motors
-from mavhexa.model.rotors import hover_speed_rad_s
-from mavhexa.configfile import load_config
-from mavhexa.params import Airframe, Config, ConfigError
+from mavhexa.core.model.motors import HEXA_PLUS, frame_motors
+from mavhexa.core.model.rotors import hover_speed_rad_s
+from mavhexa.core.params import Airframe, Config, ConfigError
+from mavhexa.shell.configfile import load_config
 
 
 def test_table1_derived_constants():

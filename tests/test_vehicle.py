@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from mavhexa.core.layout import C_INV_TAU
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.flight.layout import C_INV_TAU
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 from tests.conftest import fly
 
 TURBULENT = {"wind_speed_m_s": 5.0, "turbulence_w20_m_s": 4.0,

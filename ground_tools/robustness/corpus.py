@@ -31,7 +31,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.autopilot import HANDLED_MESSAGES
+from mavhexa.core.autopilot.autopilot import HANDLED_MESSAGES
 
 m = mavlink
 SYSID, COMPID = 255, m.MAV_COMP_ID_MISSIONPLANNER

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness.fuzz import ALT_M, Hovering
-from mavhexa.autopilot.modes import Mode
-from mavhexa.params import Airframe
+from mavhexa.core.autopilot.modes import Mode
+from mavhexa.core.params import Airframe
 from mavhexa.testing import LockstepSim
 
 m = mavlink

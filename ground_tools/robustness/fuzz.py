@@ -28,8 +28,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness import corpus
-from mavhexa.testing import LockstepSim
-from mavhexa.testing import lockstep
+from mavhexa.testing import LockstepSim, lockstep
 
 ALT_M = 10.0
 HEARTBEAT_WITHIN_S = 1.5  # simulation time; HEARTBEAT is sent at 1 Hz

@@ -62,11 +62,11 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness.load import SUMMARY
-from mavhexa.autopilot import ratelimit
-from mavhexa.autopilot.params import ParamRegistry, Tree
-from mavhexa.link.paramfile import load_file
-from mavhexa.link.signing import KEY_LEN, frame_signature, timestamp_from_unix
-from mavhexa.link.udp import PEERS_MAX
+from mavhexa.core.autopilot import ratelimit
+from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.core.link.signing import KEY_LEN, frame_signature, timestamp_from_unix
+from mavhexa.shell.paramfile import load_file
+from mavhexa.shell.udp import PEERS_MAX
 from mavhexa.testing.process import free_udp_port
 
 m = mavlink
@@ -1186,7 +1186,7 @@ def gcs_failsafe_sysid(full: bool = False) -> dict:
     """Finding 5: QGC (system 255) and a MAVSDK-like script (245) both heartbeat; QGC dies."""
     from ground_tools.robustness.failsafes import fly
     from ground_tools.robustness.fuzz import Hovering
-    from mavhexa.autopilot.modes import Mode
+    from mavhexa.core.autopilot.modes import Mode
 
     timeout = 5.0
     problems: list[str] = []

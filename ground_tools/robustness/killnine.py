@@ -22,9 +22,9 @@ from pathlib import Path
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.params import ParamRegistry
-from mavhexa.link.paramfile import TEMP_SUFFIX, load_file
-from mavhexa.params import ConfigError
+from mavhexa.core.autopilot.params import ParamRegistry
+from mavhexa.core.params import ConfigError
+from mavhexa.shell.paramfile import TEMP_SUFFIX, load_file
 from mavhexa.testing.process import VehicleProcess
 
 m = mavlink

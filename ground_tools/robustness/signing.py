@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.link.signing import NEW_STREAM_BEHIND_MAX, timestamp_from_unix
+from mavhexa.core.link.signing import NEW_STREAM_BEHIND_MAX, timestamp_from_unix
 from mavhexa.testing import LockstepSim
 
 KEY = bytes(range(1, 33))

@@ -1,7 +1,16 @@
-"""The flight core, written once: plain functions over floats and flat arrays.
+"""The pure core: deterministic code, with time, randomness and bytes as arguments.
 
-Every law, the plant, the mixer and the environment live here, in the subset of Python that
-numba compiles. :mod:`mavhexa.core.jit` compiles them when numba is there and leaves them plain
-Python otherwise (or under ``MAVHEXA_JIT=0``); both give the same bits. Nothing here reads a
-clock, a socket or a random generator: time, noise and set points are arguments.
+What may live here: code that reads no clock, opens no file or socket, starts no thread or event
+loop, reads no environment variable and draws from no global random state
+(``tests/test_core_purity.py`` checks every module). Its parts:
+
+- ``flight``: the flight core, compiled by numba or run as plain Python (plant, mixer, laws,
+  guidance, environment, one tick);
+- ``vehicle`` and ``batch``: one vehicle, or N stepped in one call;
+- ``model``: the frame table, the rotors and motors, the environment's facade;
+- ``params`` and ``frames``: the configuration, and the NED/FRD frames;
+- ``autopilot``: the MAVLink vehicle (modes, commands, missions, parameters, telemetry,
+  failsafes);
+- ``link``: framing, signing and the peer session;
+- ``dashboard``: the dashboard's frames and controls.
 """

@@ -7,7 +7,7 @@ test suite the fixtures ``mavhexa_vehicle`` (a real vehicle process on free UDP 
 
 from mavhexa.testing.lockstep import LockstepSim
 from mavhexa.testing.process import VehicleProcess
-from mavhexa.testing.waits import assert_holds, altitude_within, vehicle_time_s, wait_message
+from mavhexa.testing.waits import altitude_within, assert_holds, vehicle_time_s, wait_message
 
 __all__ = ["LockstepSim", "VehicleProcess", "assert_holds", "altitude_within", "vehicle_time_s",
            "wait_message"]

@@ -1,7 +1,7 @@
 """The vehicle in-process and in lockstep: no sockets, no clock, deterministic.
 
-:class:`LockstepSim` drives the same :class:`~mavhexa.autopilot.autopilot.Autopilot` the
-``mavhexa`` process runs, through the same :class:`~mavhexa.link.session.PeerSession`, so what a test sends and receives are real
+:class:`LockstepSim` drives the same :class:`~mavhexa.core.autopilot.autopilot.Autopilot` the
+``mavhexa`` process runs, through the same :class:`~mavhexa.core.link.session.PeerSession`, so what a test sends and receives are real
 MAVLink frames. Time moves only when the test asks: :meth:`advance` steps whole ticks, and
 :meth:`recv_match` steps until a message arrives. Use it like a pymavlink connection::
 
@@ -22,10 +22,10 @@ from typing import Any
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.autopilot import DEFAULT_HOME, Autopilot
-from mavhexa.autopilot.params import ParamRegistry, Tree
-from mavhexa.link.session import PeerSession
-from mavhexa.params import Config
+from mavhexa.core.autopilot.autopilot import DEFAULT_HOME, Autopilot
+from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.core.link.session import PeerSession
+from mavhexa.core.params import Config
 
 PEER = "lockstep"  # the one peer: the test
 GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER

@@ -6,12 +6,12 @@ import dataclasses
 import weakref
 
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from pymavlink.dialects.v20 import all as every
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.autopilot.params import Tree
-from mavhexa.link.session import PeerSession
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.autopilot.params import Tree
+from mavhexa.core.link.session import PeerSession
 
 RATE_HZ = 100.0  # the flight core is stable at 100 Hz; 4x fewer steps than the default
 # id(autopilot) -> its session while a Gcs holds it (a weak key would be kept alive by the value)

@@ -5,8 +5,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.modes import Mode
-from mavhexa.frames import quat_from_euler
+from mavhexa.core.autopilot.modes import Mode
+from mavhexa.core.frames import quat_from_euler
 
 NOGPS = int(Mode.GUIDED_NOGPS)
 RATES_IGNORED = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -82,7 +82,7 @@ def test_guid_options_bit_3_makes_the_thrust_a_thrust(gcs):
     assert kin.vel_ned_m_s[2] < -5.0
     thrust = gcs.ap.signals().control.thrust_n
     c = gcs.ap.vehicle.c
-    from mavhexa.core.layout import C_THRUST_MAX
+    from mavhexa.core.flight.layout import C_THRUST_MAX
     assert thrust == pytest.approx(0.9 * c[C_THRUST_MAX] / math.cos(kin.euler_rad[0])
                                    / math.cos(kin.euler_rad[1]), rel=1e-6)
 

@@ -5,8 +5,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.autopilot.modes import Mode
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.autopilot.modes import Mode
 from tests.autopilot.conftest import Gcs, tree
 
 A, D, F, U = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED,
@@ -239,7 +239,7 @@ def test_duplicate_command_stream_is_harmless(gcs):
 def test_commands_never_crash_on_nan():
     ap = Autopilot(tree())
     g = Gcs(ap)
-    for cmd in list(__import__("mavhexa.autopilot.commands", fromlist=["TABLE"]).TABLE):
+    for cmd in list(__import__("mavhexa.core.autopilot.commands", fromlist=["TABLE"]).TABLE):
         for value in (math.nan, math.inf, -1e30):
             ack = g.command(cmd, *([value] * 7))
             assert ack.command == cmd
@@ -337,7 +337,7 @@ def test_handlers_use_only_the_command_host():
     import inspect
     import re
 
-    from mavhexa.autopilot import commands
+    from mavhexa.core.autopilot import commands
 
     members = set(commands.CommandHost.__annotations__) | {
         n for n, v in vars(commands.CommandHost).items() if callable(v) and not n.startswith("_")}

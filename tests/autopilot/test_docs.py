@@ -5,11 +5,11 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import all as every
 
-from mavhexa.autopilot.autopilot import HANDLED_MESSAGES
-from mavhexa.autopilot.commands import supported_commands
-from mavhexa.autopilot.modes import SUPPORTED
-from mavhexa.autopilot.params import markdown_table
-from mavhexa.autopilot.telemetry import STREAMS
+from mavhexa.core.autopilot.autopilot import HANDLED_MESSAGES
+from mavhexa.core.autopilot.commands import supported_commands
+from mavhexa.core.autopilot.modes import SUPPORTED
+from mavhexa.core.autopilot.params import markdown_table
+from mavhexa.core.autopilot.telemetry import STREAMS
 
 DOC = (Path(__file__).resolve().parents[2] / "docs" / "mavlink.md").read_text()
 MSG_NAMES = {v: k.removeprefix("MAVLINK_MSG_ID_") for k, v in vars(every).items()
@@ -18,7 +18,7 @@ MSG_NAMES = {v: k.removeprefix("MAVLINK_MSG_ID_") for k, v in vars(every).items(
 
 def test_parameter_table_is_the_generated_one():
     body = DOC.split("<!-- params:begin", 1)[1].split("-->", 1)[1].split("<!-- params:end -->")[0]
-    assert body.strip() == markdown_table().strip(), "regenerate: python3 -m mavhexa.autopilot.params"
+    assert body.strip() == markdown_table().strip(), "regenerate: mavhexa --param-table"
 
 
 def test_every_command_message_and_mode_is_documented():

@@ -5,11 +5,11 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.core.layout import F_NAN
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.autopilot.battery import Battery, BatteryParams
-from mavhexa.autopilot.modes import Mode
-from mavhexa.vehicle import Setpoint
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.autopilot.battery import Battery, BatteryParams
+from mavhexa.core.autopilot.modes import Mode
+from mavhexa.core.flight.layout import F_NAN
+from mavhexa.core.vehicle import Setpoint
 from tests.autopilot.conftest import Gcs, tree
 
 

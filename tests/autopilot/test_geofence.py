@@ -8,10 +8,10 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot import geofence
-from mavhexa.autopilot.geofence import Zone, inside_polygon
-from mavhexa.autopilot.missions import MissionItem
-from mavhexa.autopilot.modes import Mode
+from mavhexa.core.autopilot import geofence
+from mavhexa.core.autopilot.geofence import Zone, inside_polygon
+from mavhexa.core.autopilot.missions import MissionItem
+from mavhexa.core.autopilot.modes import Mode
 from tests.autopilot.test_missions import download, fields, item, send_upload
 
 M = mavlink
@@ -235,7 +235,7 @@ def test_arming_and_guided_targets_against_the_fence(ap, gcs):
 
 
 def _latlon(ap, ne):
-    from mavhexa.frames import geodetic_from_ned
+    from mavhexa.core.frames import geodetic_from_ned
     lat, lon, _ = geodetic_from_ned((ne[0], ne[1], 0.0), ap.origin)
     return lat, lon
 

@@ -6,12 +6,12 @@ import dataclasses
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot import autopilot as autopilot_module
-from mavhexa.autopilot import ratelimit
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.autopilot.modes import Mode
-from mavhexa.autopilot.telemetry import RATE_MAX_HZ
-from mavhexa.link.signing import SETUP_TIMESTAMP_MAX, timestamp_from_unix
+from mavhexa.core.autopilot import autopilot as autopilot_module
+from mavhexa.core.autopilot import ratelimit
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.autopilot.modes import Mode
+from mavhexa.core.autopilot.telemetry import RATE_MAX_HZ
+from mavhexa.core.link.signing import SETUP_TIMESTAMP_MAX, timestamp_from_unix
 from tests.autopilot.conftest import Gcs, tree
 
 M = mavlink

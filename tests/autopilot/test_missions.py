@@ -12,10 +12,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.mission import fly, upload
 from ground_tools.missionfile import Mission, item_int
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.autopilot.missions import ITEM_TIMEOUT_S, MAX_ITEMS, RETRIES, WP_RADIUS_M
-from mavhexa.autopilot.modes import ModeMachine, RtlStage
-from mavhexa.frames import geodetic_from_ned, wrap_pi
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.autopilot.missions import ITEM_TIMEOUT_S, MAX_ITEMS, RETRIES, WP_RADIUS_M
+from mavhexa.core.autopilot.modes import ModeMachine, RtlStage
+from mavhexa.core.frames import geodetic_from_ned, wrap_pi
 from mavhexa.testing import LockstepSim
 from tests.autopilot.conftest import Gcs, tree
 
@@ -126,7 +126,7 @@ def test_a_mavlink1_peer_uploads_and_downloads_in_mavlink1(ap):
     """MAVLink 1 has no mission_type: its messages are the flight plan, answered in MAVLink 1."""
     from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
-    from mavhexa.link.codec import PeerCodec
+    from mavhexa.core.link.codec import PeerCodec
     codec, tx = PeerCodec(ap.sysid), mavlink1.MAVLink(None, 255, 190)
     rx = mavlink1.MAVLink(None, 255, 190)
 
@@ -705,12 +705,12 @@ def test_condition_change_alt_and_a_relative_yaw_of_3_as_in_dronekits_mpmission(
 
 
 class NarrowHost:
-    """Only what :class:`~mavhexa.autopilot.missions.MissionHost` lists: the mission protocol
+    """Only what :class:`~mavhexa.core.autopilot.missions.MissionHost` lists: the mission protocol
     needs no more of the vehicle."""
 
     def __init__(self) -> None:
-        from mavhexa.autopilot.geofence import Geofence
-        from mavhexa.autopilot.params import AutopilotSettings, Tree
+        from mavhexa.core.autopilot.geofence import Geofence
+        from mavhexa.core.autopilot.params import AutopilotSettings, Tree
 
         self.time_s, self.home_ned_m = 0.0, (0.0, 0.0, 0.0)
         self.origin = self.home = (-35.0, 149.0, 500.0)
@@ -730,7 +730,7 @@ class NarrowHost:
 
 
 def test_missions_need_only_the_narrow_host():
-    from mavhexa.autopilot.missions import MissionHost, Missions
+    from mavhexa.core.autopilot.missions import MissionHost, Missions
 
     host = NarrowHost()
     assert all(hasattr(host, name) for name in MissionHost.__annotations__) and hasattr(host, "settings")

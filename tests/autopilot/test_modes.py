@@ -5,8 +5,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.modes import Mode
-from mavhexa.core.layout import C_THRUST_MAX
+from mavhexa.core.autopilot.modes import Mode
+from mavhexa.core.flight.layout import C_THRUST_MAX
 
 MODE, ARM = mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 

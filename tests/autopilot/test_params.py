@@ -9,11 +9,11 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.params import DEFINITIONS, ParamError, ParamRegistry, Tree, define
-from mavhexa.configfile import load_tree
-from mavhexa.link.paramfile import apply_file, load_file, save_file
-from mavhexa.model.motors import FRAMES, frame_motors
-from mavhexa.params import ConfigError
+from mavhexa.core.autopilot.params import DEFINITIONS, ParamError, ParamRegistry, Tree, define
+from mavhexa.core.model.motors import FRAMES, frame_motors
+from mavhexa.core.params import ConfigError
+from mavhexa.shell.configfile import load_tree
+from mavhexa.shell.paramfile import apply_file, load_file, save_file
 from tests.autopilot.conftest import Gcs
 
 REQUIRED = ["SMC_X_LAM", "SMC_X_K", "SMC_X_PHI", "SMC_YAW_PHI", "SMC_FF", "PSC_VELXY_P",

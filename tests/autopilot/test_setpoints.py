@@ -7,9 +7,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.modes import Mode
-from mavhexa.autopilot.setpoints import (MaskUnsupported, SetpointRefused, check_distance,
-                                         global_request, local_request)
+from mavhexa.core.autopilot.modes import Mode
+from mavhexa.core.autopilot.setpoints import (
+    MaskUnsupported,
+    SetpointRefused,
+    check_distance,
+    global_request,
+    local_request,
+)
 
 POS = 0b110111111000          # position only (ArduPilot's documented mask)
 VEL = 0b110111000111          # velocity only

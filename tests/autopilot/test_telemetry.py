@@ -3,13 +3,12 @@
 import math
 
 import pytest
-
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from pymavlink.dialects.v20 import development
 
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.autopilot.modes import SUPPORTED, Mode
-from mavhexa.autopilot.telemetry import CAPABILITIES, STREAMS
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.autopilot.modes import SUPPORTED, Mode
+from mavhexa.core.autopilot.telemetry import CAPABILITIES, STREAMS
 from tests.autopilot.conftest import Gcs, tree
 
 

@@ -12,9 +12,9 @@ import json
 
 import numpy as np
 
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 
 WINDY = {"wind_speed_m_s": 3.0, "wind_from_rad": 0.7, "turbulence_w20_m_s": 3.0,
          "disturbances": [{"kind": "step", "target": "force", "vector_ned": [2.0, -1.5, 1.0],

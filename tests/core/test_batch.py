@@ -5,12 +5,12 @@ import doctest
 import numpy as np
 import pytest
 
-import mavhexa.batch
-from mavhexa.batch import Batch
-from mavhexa.core import layout as L
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+import mavhexa.core.batch
+from mavhexa.core.batch import Batch
+from mavhexa.core.flight import layout as L
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 
 WINDY = {"wind_speed_m_s": 4.0, "wind_from_rad": 0.8, "turbulence_w20_m_s": 3.0,
          "disturbances": [{"kind": "gust", "vector_ned": [0.0, 4.0, -1.0], "t0_s": 1.0,
@@ -86,7 +86,7 @@ def test_a_batch_of_one_flies_as_the_vehicle_alone():
 
 
 def test_the_docstring_example_runs():
-    assert doctest.testmod(mavhexa.batch).failed == 0
+    assert doctest.testmod(mavhexa.core.batch).failed == 0
 
 
 def _mismatch_flight(feedforward: str, truth_scale: float, seconds: float = 20.0):

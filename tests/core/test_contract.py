@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from mavhexa.model.environment import Environment
-from mavhexa.model.motors import FRAMES
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.model.motors import FRAMES
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 
 #: sign() without a boundary layer needs its own gains (docs/results.md: the default gains are
 #: the boundary layer's; with them sign() at 400 Hz saturates the yaw and loses the heading)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from mavhexa.core.guidance import PI, TWO_PI, wrap_pi
+from mavhexa.core.flight.guidance import PI, TWO_PI, wrap_pi
 
 
 def test_wrap_pi_has_the_bits_of_the_remainder_formula():

@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from mavhexa.core import jit
-from mavhexa.core import mixer as mx
-from mavhexa.model.rotors import allocation_matrix, hover_speed_rad_s
-from mavhexa.params import Airframe, Rotor
+from mavhexa.core.flight import jit
+from mavhexa.core.flight import mixer as mx
+from mavhexa.core.model.rotors import allocation_matrix, hover_speed_rad_s
+from mavhexa.core.params import Airframe, Rotor
 
 A, R = Airframe(), Rotor()
 W = A.mass_kg * A.gravity_m_s2
@@ -249,7 +249,7 @@ def test_compiled_and_plain_python_give_the_same_bits():
     if not jit.HAVE_NUMBA:
         pytest.skip("the mixer is not compiled here")
     env = dict(os.environ, MAVHEXA_JIT="0")
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); from mavhexa.core import jit; "
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from mavhexa.core.flight import jit; "
             "assert not jit.HAVE_NUMBA; from tests.core.test_mixer import hex_run; "
             "print(chr(10).join(hex_run()))")
     plain = subprocess.run([sys.executable, "-c", code, str(ROOT)], env=env, cwd=ROOT, capture_output=True,

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from mavhexa.core import jit
+from mavhexa.core.flight import jit
 from tests.core import scenarios
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from mavhexa.core.control import observer
-from mavhexa.core.guidance import approach_speed, attitude_filter, shape, shape_xy
-from mavhexa.core.laws import pid
+from mavhexa.core.flight.control import observer
+from mavhexa.core.flight.guidance import approach_speed, attitude_filter, shape, shape_xy
+from mavhexa.core.flight.laws import pid
 
 DT = 0.0025  # s, 400 Hz
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mavhexa.core.layout import C_GAINS, GAIN_STRIDE
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.flight.layout import C_GAINS, GAIN_STRIDE
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 from tests.conftest import fly
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")

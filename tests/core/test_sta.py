@@ -4,10 +4,10 @@ without an observer, a continuous command."""
 import numpy as np
 import pytest
 
-from mavhexa.core.layout import S_LAW
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config
-from mavhexa.vehicle import Setpoint, Vehicle
+from mavhexa.core.flight.layout import S_LAW
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Setpoint, Vehicle
 from tests.conftest import fly
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")

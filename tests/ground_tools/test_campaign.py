@@ -7,9 +7,10 @@ import math
 
 import pytest
 
-from ground_tools import montecarlo, paper_scenario as ps
+from ground_tools import montecarlo
+from ground_tools import paper_scenario as ps
 from ground_tools.campaign import Campaign, configs_of, draw
-from mavhexa.params import ConfigError
+from mavhexa.core.params import ConfigError
 
 SHORT = {"seconds": 20.0}
 

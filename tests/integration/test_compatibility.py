@@ -24,12 +24,12 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import all as every
 
-from mavhexa.autopilot.autopilot import HANDLED_MESSAGES, Autopilot
-from mavhexa.autopilot.commands import supported_commands
-from mavhexa.autopilot.geofence import FENCE_COMMANDS
-from mavhexa.autopilot.missions import COMMANDS as MISSION_ITEM_COMMANDS
-from mavhexa.autopilot.modes import SUPPORTED
-from mavhexa.autopilot.params import DEFINITIONS
+from mavhexa.core.autopilot.autopilot import HANDLED_MESSAGES, Autopilot
+from mavhexa.core.autopilot.commands import supported_commands
+from mavhexa.core.autopilot.geofence import FENCE_COMMANDS
+from mavhexa.core.autopilot.missions import COMMANDS as MISSION_ITEM_COMMANDS
+from mavhexa.core.autopilot.modes import SUPPORTED
+from mavhexa.core.autopilot.params import DEFINITIONS
 from tests.autopilot.conftest import Gcs, tree
 
 REPO = Path(__file__).resolve().parents[2]

@@ -16,8 +16,8 @@ from pymavlink import mavutil
 
 from ground_tools.mission import upload
 from ground_tools.missionfile import Mission, item_int
-from mavhexa.autopilot.autopilot import DEFAULT_HOME
-from mavhexa.frames import geodetic_from_ned
+from mavhexa.core.autopilot.autopilot import DEFAULT_HOME
+from mavhexa.core.frames import geodetic_from_ned
 from mavhexa.testing import VehicleProcess
 from tests.integration.conftest import SPEEDUP, timeout
 

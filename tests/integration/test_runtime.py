@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.link.udp import LinkUrl, UdpLink
-from mavhexa.runtime import Runtime, SimControl
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.shell.runtime import Runtime, SimControl
+from mavhexa.shell.udp import LinkUrl, UdpLink
 from tests.autopilot.conftest import tree
 
 

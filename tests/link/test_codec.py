@@ -4,7 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.link.codec import PeerCodec
+from mavhexa.core.link.codec import PeerCodec
 
 GCS = mavlink.MAVLink(None, 255, 190)
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from mavhexa.autopilot.params import ParamRegistry, Tree
-from mavhexa.link.paramfile import ParamStore, apply_file, load_file, remove_stale_temps, save_file
+from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.shell.paramfile import ParamStore, apply_file, load_file, remove_stale_temps, save_file
 from tests.link.test_tlog import small_disk  # noqa: F401 - the tmpfs fixture
 
 REG = ParamRegistry()
@@ -201,8 +201,8 @@ def test_flush_with_nothing_new_returns_at_once(tmp_path, saves):
 
 SAVER = """
 import sys
-from mavhexa.autopilot.params import ParamRegistry, Tree
-from mavhexa.link.paramfile import ParamStore
+from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.shell.paramfile import ParamStore
 reg = ParamRegistry()
 store = ParamStore(sys.argv[1], reg)
 n = 0

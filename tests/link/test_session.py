@@ -4,9 +4,9 @@ import pytest
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.autopilot.autopilot import Autopilot
-from mavhexa.link.session import PeerSession
-from mavhexa.link.signing import timestamp_from_unix
+from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.link.session import PeerSession
+from mavhexa.core.link.signing import timestamp_from_unix
 from tests.autopilot.conftest import tree
 
 M = mavlink

@@ -3,12 +3,21 @@
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.link import signing
-from mavhexa.link.codec import PeerCodec
-from mavhexa.cli import load_signing_key
-from mavhexa.link.signing import (NEW_STREAM_BEHIND_MAX, STREAMS_MAX, Signing, SigningKeyError,
-                                  Verdict, apply_setup_signing, parse_key, read_only,
-                                  timestamp_from_unix, unsigned_frame)
+from mavhexa.core.link import signing
+from mavhexa.core.link.codec import PeerCodec
+from mavhexa.core.link.signing import (
+    NEW_STREAM_BEHIND_MAX,
+    STREAMS_MAX,
+    Signing,
+    SigningKeyError,
+    Verdict,
+    apply_setup_signing,
+    parse_key,
+    read_only,
+    timestamp_from_unix,
+    unsigned_frame,
+)
+from mavhexa.shell.cli import load_signing_key
 
 KEY = bytes(range(1, 33))
 OTHER = bytes(range(101, 133))

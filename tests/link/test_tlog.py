@@ -19,7 +19,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavhexa.link.tlog import FLUSH_BYTES, MAX_PENDING_BYTES, RETRY_S, TlogWriter
+from mavhexa.shell.tlog import FLUSH_BYTES, MAX_PENDING_BYTES, RETRY_S, TlogWriter
 
 SMALL_DISK_BYTES = 2 * MAX_PENDING_BYTES  # room for what the writer keeps once freed
 FILL_CHUNK = 4096

@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from mavhexa.link.udp import PEER_QUIET_S, PEERS_MAX, LinkError, LinkUrl, UdpLink, parse_url
+from mavhexa.shell.udp import PEER_QUIET_S, PEERS_MAX, LinkError, LinkUrl, UdpLink, parse_url
 
 
 @pytest.mark.parametrize("text,url", [

@@ -1,4 +1,4 @@
-"""Tests of the environment (mavhexa.model.environment and its kernels in mavhexa.core.environment):
+"""Tests of the environment (mavhexa.core.model.environment and its kernels in mavhexa.core.flight.environment):
 conventions, disturbances, profile, Dryden turbulence, buffers, compiled = plain-Python bits."""
 
 from __future__ import annotations
@@ -14,15 +14,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavhexa.core import environment as core
-from mavhexa.core import jit
-from mavhexa.core.environment import (ES_CURSOR, ES_LAST, ES_NOISE, ES_SIZE, NOISE_BLOCK,
-                                      SAMPLE_SIZE, disturbance_shape, dryden_scales, dryden_step,
-                                      env_sample, exp_moment, first_order_coeffs,
-                                      pack_constants, pack_disturbance, second_order_coeffs)
-from mavhexa.model import environment as envmod
-from mavhexa.model.environment import Environment
-from mavhexa.params import Disturbance, EnvironmentParams, ProfilePoint
+from mavhexa.core.flight import environment as core
+from mavhexa.core.flight import jit
+from mavhexa.core.flight.environment import (
+    ES_CURSOR,
+    ES_LAST,
+    ES_NOISE,
+    ES_SIZE,
+    NOISE_BLOCK,
+    SAMPLE_SIZE,
+    disturbance_shape,
+    dryden_scales,
+    dryden_step,
+    env_sample,
+    exp_moment,
+    first_order_coeffs,
+    pack_constants,
+    pack_disturbance,
+    second_order_coeffs,
+)
+from mavhexa.core.model import environment as envmod
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Disturbance, EnvironmentParams, ProfilePoint
 
 SEED = 20240611
 POS = (0.0, 0.0, -50.0)   # 50 m altitude
@@ -448,8 +461,8 @@ def test_zero_padded_constants_give_the_same_samples() -> None:
 BITS_SCRIPT = """
 import math
 import numpy as np
-from mavhexa.core import environment as core
-from mavhexa.model.environment import Environment
+from mavhexa.core.flight import environment as core
+from mavhexa.core.model.environment import Environment
 
 def run(params):
     env = Environment(params, np.random.default_rng(5))
@@ -477,7 +490,7 @@ def bits_in_subprocess(jit_on: bool) -> list[str]:
     env = {k: v for k, v in os.environ.items() if k not in ("MAVHEXA_JIT", "NUMBA_DISABLE_JIT")}
     env["MAVHEXA_JIT"] = "1" if jit_on else "0"
     env["PYTHONPATH"] = os.pathsep.join(filter(None, (str(root), env.get("PYTHONPATH"))))
-    code = "\n".join((BITS_SCRIPT, "from mavhexa.core import jit",
+    code = "\n".join((BITS_SCRIPT, "from mavhexa.core.flight import jit",
                       f"assert jit.HAVE_NUMBA is {jit_on}",
                       "from tests.model.test_environment import KITCHEN_SINK",
                       "print('\\n'.join(run(KITCHEN_SINK)))"))

@@ -6,9 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from mavhexa.model.motors import (CCW, CW, DEFAULT_FRAME, FRAMES, HEXA_PLUS, MAX_ROTORS, frame_motors,
-                                  frame_name)
-from mavhexa.params import Airframe
+from mavhexa.core.model.motors import CCW, CW, DEFAULT_FRAME, FRAMES, HEXA_PLUS, MAX_ROTORS, frame_motors, frame_name
+from mavhexa.core.params import Airframe
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "model.md"
 

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from mavhexa.core import plant as core
-from mavhexa.core.layout import C_NX, F_GROUND, S_CLIP, S_CMD, S_ENV, S_K1, S_X
-from mavhexa.core.pack import constants, initial_state
-from mavhexa.model.rotors import hover_speed_rad_s
-from mavhexa.params import Airframe, Config, Rotor, Simulation
-from mavhexa.vehicle import Vehicle
+from mavhexa.core.flight import plant as core
+from mavhexa.core.flight.layout import C_NX, F_GROUND, S_CLIP, S_CMD, S_ENV, S_K1, S_X
+from mavhexa.core.flight.pack import constants, initial_state
+from mavhexa.core.model.rotors import hover_speed_rad_s
+from mavhexa.core.params import Airframe, Config, Rotor, Simulation
+from mavhexa.core.vehicle import Vehicle
 
 A, R = Airframe(), Rotor()
 CALM = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # wind m/s, force N, moment N m (NED)
@@ -133,7 +133,7 @@ def test_torque_free_tumble_conserves_energy_and_momentum():
     j = np.array(a.inertia_kg_m2)
 
     def invariants():
-        from mavhexa.frames import dcm_from_quat
+        from mavhexa.core.frames import dcm_from_quat
         w = np.array(x[10:13])
         h_ned = np.array(dcm_from_quat(tuple(x[6:10]))) @ (j * w)
         return 0.5 * w @ (j * w) + 0.5 * a.mass_kg * np.dot(x[3:6], x[3:6]), h_ned

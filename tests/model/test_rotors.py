@@ -1,7 +1,7 @@
 import numpy as np
 
-from mavhexa.model.rotors import CCW, CW, HEXA_PLUS, allocation_matrix, paper_allocation_matrix
-from mavhexa.params import Airframe
+from mavhexa.core.model.rotors import CCW, CW, HEXA_PLUS, allocation_matrix, paper_allocation_matrix
+from mavhexa.core.params import Airframe
 
 A = Airframe()
 

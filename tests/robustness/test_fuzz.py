@@ -16,8 +16,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness import corpus, fuzz
 from ground_tools.robustness.fuzz import ALT_M, Hovering
-from mavhexa.autopilot.autopilot import HANDLED_MESSAGES
-from mavhexa.autopilot.rejects import REPORT_EVERY_S
+from mavhexa.core.autopilot.autopilot import HANDLED_MESSAGES
+from mavhexa.core.autopilot.rejects import REPORT_EVERY_S
 
 M = mavlink
 FRAMES = corpus.corpus()

@@ -9,9 +9,9 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness import hostile
-from mavhexa.autopilot import ratelimit
-from mavhexa.autopilot.params import ParamRegistry
-from mavhexa.link.udp import PEERS_MAX
+from mavhexa.core.autopilot import ratelimit
+from mavhexa.core.autopilot.params import ParamRegistry
+from mavhexa.shell.udp import PEERS_MAX
 
 M = mavlink
 PARAMS = len(ParamRegistry())

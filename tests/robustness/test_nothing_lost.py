@@ -6,9 +6,9 @@ from __future__ import annotations
 import struct
 
 from ground_tools.robustness import killnine
-from mavhexa.autopilot.params import ParamRegistry, Tree
-from mavhexa.link.paramfile import load_file, remove_stale_temps, save_file
-from mavhexa.link.tlog import TlogWriter
+from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.shell.paramfile import load_file, remove_stale_temps, save_file
+from mavhexa.shell.tlog import TlogWriter
 
 
 def test_kill9_during_parameter_saves_leaves_a_whole_file_from_one_save():

@@ -14,8 +14,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ground_tools.robustness import signing as campaign
 from ground_tools.robustness.signing import CHECKS, KEY, NEW_KEY, WRONG_KEY, keyed_sim, sign
-from mavhexa.autopilot.rejects import REPORT_EVERY_S
-from mavhexa.link.signing import timestamp_from_unix
+from mavhexa.core.autopilot.rejects import REPORT_EVERY_S
+from mavhexa.core.link.signing import timestamp_from_unix
 from mavhexa.testing.process import VehicleProcess
 
 M = mavlink

@@ -5,8 +5,8 @@ import math
 import pytest
 from pymavlink import mavutil
 
-from mavhexa.testing import altitude_within, assert_holds, wait_message
 from ground_tools.common import arm_and_takeoff, goto_local, land_and_disarm
+from mavhexa.testing import altitude_within, assert_holds, wait_message
 
 M = mavutil.mavlink
 

@@ -1,9 +1,9 @@
 """A small stand-in for the vehicle runtime: a real Vehicle + Environment behind Simulator.
 
-:class:`FakeSim` flies a :class:`mavhexa.vehicle.Vehicle` hovering at 10 m with a yaw step
-every 10 s, in a real :class:`mavhexa.model.environment.Environment`, and maps the nine
+:class:`FakeSim` flies a :class:`mavhexa.core.vehicle.Vehicle` hovering at 10 m with a yaw step
+every 10 s, in a real :class:`mavhexa.core.model.environment.Environment`, and maps the nine
 ``SIM_*`` parameters the page uses onto the environment parameters. :class:`SimThread`
-runs it, paced by a tiny asyncio loop at 400 Hz, with a :class:`~mavhexa.web.Dashboard`
+runs it, paced by a tiny asyncio loop at 400 Hz, with a :class:`~mavhexa.core.dashboard.Dashboard`
 on 127.0.0.1 port 0, in a thread of its own, so tests can drive it from outside (a
 websocket client, a browser) and measure its tick rate.
 """
@@ -18,10 +18,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mavhexa.model.environment import Environment
-from mavhexa.params import Config, ConfigError, Disturbance
-from mavhexa.vehicle import Setpoint, Signals, Vehicle
-from mavhexa.web import Dashboard
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config, ConfigError, Disturbance
+from mavhexa.core.vehicle import Setpoint, Signals, Vehicle
+from mavhexa.shell.dashboard import Dashboard
 from tests.timing import TIMEOUT_FACTOR
 
 HOVER_NED_M = (0.0, 0.0, -10.0)

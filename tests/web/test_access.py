@@ -2,7 +2,8 @@
 
 import pytest
 
-from mavhexa.web import Dashboard, access
+from mavhexa.core.dashboard import access
+from mavhexa.shell.dashboard import Dashboard
 from tests.web.fakesim import FakeSim
 
 PORT = 8765

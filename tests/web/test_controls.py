@@ -4,10 +4,18 @@ import json
 
 import pytest
 
-from mavhexa.web import controls
-from mavhexa.web.controls import (Command, ControlError, GetParams, SetParam, SetRate,
-                                  apply_control, handle_text, parse_control)
-from mavhexa.params import Airframe
+from mavhexa.core.dashboard import controls
+from mavhexa.core.dashboard.controls import (
+    Command,
+    ControlError,
+    GetParams,
+    SetParam,
+    SetRate,
+    apply_control,
+    handle_text,
+    parse_control,
+)
+from mavhexa.core.params import Airframe
 from tests.web.fakesim import PARAMS, FakeSim
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from websockets.sync.client import connect
 
-from mavhexa.web import messages
+from mavhexa.core.dashboard import messages
 from tests.web.fakesim import TIMEOUT_FACTOR, FakeSim, SimThread
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "dashboard.md"

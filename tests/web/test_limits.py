@@ -19,7 +19,7 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from mavhexa.web import server
+from mavhexa.shell import dashboard as server
 from tests.web import fdchild
 from tests.web.fakesim import TIMEOUT_FACTOR, SimThread
 from tests.web.test_server import T, frames_for, http_get, next_message, stalled_client, ws_connect

@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from mavhexa.web import messages
-from mavhexa.web.simulator import STATUS_KEYS, Simulator
+from mavhexa.core.dashboard import messages
+from mavhexa.core.dashboard.simulator import STATUS_KEYS, Simulator
 from tests.web.fakesim import YAW_STEP_RAD, FakeSim
 
 

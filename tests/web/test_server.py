@@ -19,7 +19,8 @@ import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
-from mavhexa.web import controls, server
+from mavhexa.core.dashboard import controls
+from mavhexa.shell import dashboard as server
 from tests.web.fakesim import TIMEOUT_FACTOR, SimThread
 
 T = 10 * TIMEOUT_FACTOR  # seconds: the longest any single wait may take

@@ -1,0 +1,141 @@
+"""Many independent vehicles stepped by one call: the engine of swarms and campaigns.
+
+Each vehicle has its own configuration, state, environment and noise seed; one
+:meth:`Batch.step` advances all of them, in parallel across the cores when numba is there.
+Vehicle k of a batch flies exactly the trajectory it flies alone (the same
+:func:`~mavhexa.core.flight.tick.tick`, on its own rows)::
+
+    >>> import numpy as np
+    >>> from mavhexa.core.batch import Batch
+    >>> from mavhexa.core.params import Config
+    >>> cfg = Config.from_dict({"environment": {"wind_speed_m_s": 3.0, "turbulence_w20_m_s": 2.0}})
+    >>> batch = Batch([cfg] * 4, seeds=[0, 1, 2, 3], pos_ned_m=[(0.0, 0.0, -10.0)] * 4,
+    ...               hovering=True)
+    >>> batch.set_setpoints(pos_ned_m=[(2.0, 0.0, -10.0)] * 4)
+    >>> batch.step(4000)  # 10 s at 400 Hz
+    >>> bool(np.all(np.abs(batch.pos_ned_m[:, 0] - 2.0) < 0.3))
+    True
+
+The buffers are public: ``st``, ``c``, ``es``, ``ec`` (one row per vehicle; layouts in
+:mod:`mavhexa.core.flight.layout` and :mod:`mavhexa.core.flight.environment`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from mavhexa.core.flight import jit
+from mavhexa.core.flight import layout as L
+from mavhexa.core.flight.tick import run_batch, run_ticks
+from mavhexa.core.model.environment import Environment
+from mavhexa.core.params import Config
+from mavhexa.core.vehicle import Vehicle
+
+
+class Batch:
+    """N vehicles, each from its config, start (NED m, rad, hovering or on the ground) and
+    environment seed, and optionally its truth (the airframe it really has, where its controller
+    assumes its config's: a model error).
+
+    ``dt_s`` defaults to 1 / rate_hz of the first config. Every vehicle starts disarmed;
+    :meth:`set_setpoints` arms those it is given.
+    """
+
+    def __init__(self, configs: Sequence[Config], seeds: Sequence[int] | None = None,
+                 pos_ned_m: Sequence[Sequence[float]] | None = None,
+                 yaw_rad: Sequence[float] | None = None,
+                 hovering: bool | Sequence[bool] = False,
+                 dt_s: float | None = None,
+                 truths: Sequence[Config | None] | None = None) -> None:
+        n = len(configs)
+        seeds = range(n) if seeds is None else seeds
+        pos = [(0.0, 0.0, 0.0)] * n if pos_ned_m is None else pos_ned_m
+        yaw = [0.0] * n if yaw_rad is None else yaw_rad
+        hover = [hovering] * n if isinstance(hovering, bool) else list(hovering)
+        if not len(seeds) == len(pos) == len(yaw) == len(hover) == n:
+            raise ValueError("configs, seeds, pos_ned_m, yaw_rad and hovering must have one entry "
+                             "per vehicle")
+        self.dt_s = 1.0 / configs[0].sim.rate_hz if dt_s is None else float(dt_s)
+        truths = [None] * n if truths is None else list(truths)
+        if len(truths) != n:
+            raise ValueError("truths must have one entry per vehicle")
+        self.vehicles = [Vehicle(cfg, tuple(p), y, h, t)
+                         for cfg, p, y, h, t in zip(configs, pos, yaw, hover, truths)]
+        self.envs = [Environment(cfg.environment, np.random.default_rng(s))
+                     for cfg, s in zip(configs, seeds)]
+        self.armed = np.zeros(n)
+        if not jit.HAVE_NUMBA:  # plain Python: each vehicle on its own buffers
+            return
+        width = max(len(e.ec) for e in self.envs)
+        self.st = np.stack([v.st for v in self.vehicles])
+        self.c = np.stack([v.c for v in self.vehicles])
+        self.es = np.stack([np.asarray(e.es) for e in self.envs])
+        self.ec = np.zeros((n, width))
+        for k, (v, e) in enumerate(zip(self.vehicles, self.envs)):
+            self.ec[k, :len(e.ec)] = e.ec
+            v.st, v.c, e.es = self.st[k], self.c[k], self.es[k]  # the rows, shared
+
+    def __len__(self) -> int:
+        return len(self.vehicles)
+
+    @property
+    def pos_ned_m(self) -> np.ndarray:
+        """(N, 3) positions, NED m."""
+        return self._rows(L.K_POS, 3)
+
+    @property
+    def vel_ned_m_s(self) -> np.ndarray:
+        """(N, 3) velocities, NED m/s."""
+        return self._rows(L.K_VEL, 3)
+
+    @property
+    def euler_rad(self) -> np.ndarray:
+        """(N, 3) roll, pitch, yaw, rad."""
+        return self._rows(L.K_EUL, 3)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(N,) simulation times, s."""
+        return self._rows(L.F_TIME, 1)[:, 0]
+
+    def _rows(self, at: int, n: int) -> np.ndarray:
+        if jit.HAVE_NUMBA:
+            return self.st[:, at:at + n]
+        return np.array([v.st[at:at + n] for v in self.vehicles])
+
+    def set_setpoints(self, pos_ned_m, yaw_rad=None, vel_ff_ned_m_s=None, yaw_rate_ff_rad_s=None,
+                      armed=None) -> None:
+        """Set points for every vehicle (arrays with one row each; NED m, rad, m/s, rad/s);
+        ``armed`` (default all) says which fly, the others stop their motors."""
+        n = len(self)
+        sp = np.zeros((n, L.SP_SIZE))
+        sp[:, L.SP_POS:L.SP_POS + 3] = pos_ned_m
+        sp[:, L.SP_YAW] = 0.0 if yaw_rad is None else yaw_rad
+        sp[:, L.SP_VEL_FF:L.SP_VEL_FF + 3] = 0.0 if vel_ff_ned_m_s is None else vel_ff_ned_m_s
+        sp[:, L.SP_YAW_RATE_FF] = 0.0 if yaw_rate_ff_rad_s is None else yaw_rate_ff_rad_s
+        sp[:, L.SP_THRUST] = -1.0
+        self.armed[:] = 1.0 if armed is None else np.asarray(armed, dtype=float)
+        for v, row in zip(self.vehicles, sp):
+            v.st[L.S_SP:L.S_SP + L.SP_SIZE] = row
+
+    def step(self, ticks: int = 1) -> None:
+        """Advance every vehicle by ``ticks`` ticks of ``dt_s``."""
+        if not jit.HAVE_NUMBA:
+            for v, e, a in zip(self.vehicles, self.envs, self.armed):
+                for _ in range(ticks):
+                    v.advance(self.dt_s, bool(a), e)
+            return
+        left = np.full(len(self), int(ticks), dtype=np.int64)
+        need = np.zeros(len(self), dtype=np.int64)
+        while True:
+            if len(self) == 1:  # no parallel loop: its second thread would only wait
+                left[0], need[0] = run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0],
+                                             self.dt_s, bool(self.armed[0]), int(left[0]))
+            else:
+                run_batch(self.st, self.c, self.es, self.ec, self.dt_s, self.armed, left, need)
+            for k in np.flatnonzero(need):  # its noise block is used up
+                self.envs[k].refill()
+            if not left.any():
+                break

@@ -1,0 +1,181 @@
+"""From a :class:`~mavhexa.core.params.Config` to the core's buffers: constants and a first state.
+
+This is the boundary where strings become enums, the frame table becomes the rotor
+coefficients and the allocation block, and derived constants (1/m, tan of the tilt limit) are
+computed once. Everything here runs in Python, once per configuration change, never per tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mavhexa.core.flight import plant
+from mavhexa.core.flight.layout import (
+    C_B,
+    C_CONTROLLER,
+    C_COS_TILT,
+    C_DAMP_J,
+    C_FAILED,
+    C_FF,
+    C_FILT_W,
+    C_GAINS,
+    C_GRAV,
+    C_INV_M,
+    C_INV_TAU,
+    C_J,
+    C_JR,
+    C_KDM,
+    C_KR,
+    C_KT,
+    C_LAW,
+    C_MASS,
+    C_MIN_UP,
+    C_MIXER,
+    C_MODEL,
+    C_N,
+    C_NX,
+    C_OBS_GAIN,
+    C_P_J,
+    C_P_KDM,
+    C_P_KR,
+    C_PID,
+    C_PITCH_K,
+    C_RK2,
+    C_ROLL_K,
+    C_SHAPERS,
+    C_SIZE,
+    C_SPIN,
+    C_SWITCH,
+    C_TAN_TILT,
+    C_THRUST_MAX,
+    C_W_HI,
+    C_W_LO,
+    C_YAW_K,
+    F_GROUND,
+    GAIN_STRIDE,
+    MOTORS_MAX,
+    P_ANGLE_RP,
+    P_ANGLE_YAW,
+    P_POS_XY,
+    P_POS_Z,
+    P_RATE_RP,
+    P_RATE_YAW,
+    P_VEL_XY,
+    P_VEL_Z,
+    P_VMAX_XY,
+    P_VMAX_Z,
+    S_SIZE,
+    S_X,
+    Controller,
+    Feedforward,
+    Integrator,
+    Law,
+    Model,
+    Switching,
+)
+from mavhexa.core.flight.mixer import pack_mixer
+from mavhexa.core.flight.tick import hold_reference_here
+from mavhexa.core.model.rotors import allocation_matrix
+from mavhexa.core.params import Config
+
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def state_size(model: Model, n_rotors: int) -> int:
+    """Entries of the plant state: full 13 + n, paper 12 + n."""
+    return (12 if model == Model.PAPER else 13) + n_rotors
+
+
+def constants(config: Config, failed=(), reallocate: bool = True,
+              truth: Config | None = None) -> np.ndarray:
+    """The constants buffer of a vehicle flying ``config``, with rotors ``failed`` (0-based)
+    producing nothing; ``reallocate``: the mixer knows about them. ``truth`` (default
+    ``config``) is the airframe and rotors the vehicle really has, while the controller, its
+    observers and the mixer assume ``config``'s: a model error. Its frame must be the same."""
+    a, rotor, smc, g, pid = config.airframe, config.rotor, config.smc, config.guidance, config.pid
+    motors = a.motors
+    t = config if truth is None else truth
+    ta, trotor = t.airframe, t.rotor
+    if ta.motors != motors or ta.gravity_m_s2 != a.gravity_m_s2:
+        raise ValueError("the truth must have the frame and the gravity of the configuration")
+    n = len(motors)
+    if n > MOTORS_MAX:
+        raise ValueError(f"the core flies at most {MOTORS_MAX} rotors")
+    model = Model[config.sim.model.upper()]
+    c = [0.0] * C_SIZE
+    c[C_MODEL], c[C_RK2] = model, Integrator[config.sim.integrator.upper()] == Integrator.RK2
+    c[C_CONTROLLER] = Controller[config.sim.controller.upper()]
+    c[C_SWITCH] = Switching[smc.switching.upper()]
+    c[C_FF] = Feedforward[smc.feedforward.upper()]
+    c[C_N], c[C_NX] = n, state_size(model, n)
+    # the controller's model
+    c[C_MASS], c[C_GRAV] = a.mass_kg, a.gravity_m_s2
+    c[C_KDM] = a.drag_n_s_m / a.mass_kg
+    c[C_J:C_J + 3] = a.inertia_kg_m2
+    c[C_KR] = a.damping_nm_s_rad
+    kt = a.kt_n_per_rad2_s2
+    c[C_W_LO], c[C_W_HI] = rotor.omega_min_rad_s, rotor.omega_max_rad_s
+    # the plant's own values
+    c[C_INV_M], c[C_P_KDM] = 1.0 / ta.mass_kg, ta.drag_n_s_m / ta.mass_kg
+    jx, jy, jz = c[C_P_J:C_P_J + 3] = ta.inertia_kg_m2
+    c[C_P_KR], c[C_JR] = ta.damping_nm_s_rad, trotor.inertia_kg_m2
+    c[C_INV_TAU] = 1.0 / trotor.time_constant_s
+    tkt, tkq = ta.kt_n_per_rad2_s2, ta.kq_nm_per_rad2_s2
+    c[C_KT] = tkt
+    for i, m in enumerate(motors):
+        x, y = m.position_frd_m(ta.arm_m)
+        c[C_ROLL_K + i], c[C_PITCH_K + i] = -y * tkt, x * tkt
+        c[C_YAW_K + i], c[C_SPIN + i] = m.spin * tkq, float(m.spin)
+        c[C_FAILED + i] = float(i in failed)
+    c[C_B:C_B + 3] = ((jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz)
+    kr = ta.damping_nm_s_rad
+    c[C_DAMP_J:C_DAMP_J + 3] = (-kr / jx, -kr / jy, -kr / jz)
+    c[C_MIN_UP] = 0.1 * a.gravity_m_s2
+    c[C_TAN_TILT], c[C_COS_TILT] = math.tan(g.tilt_max_rad), math.cos(g.tilt_max_rad)
+    c[C_OBS_GAIN:C_OBS_GAIN + 2] = (smc.observer_lin_1_s, smc.observer_ang_1_s)
+    for i, name in enumerate(AXES):
+        axis = getattr(smc, name)
+        c[C_LAW + i] = Law[axis.law.upper()]
+        at = C_GAINS + GAIN_STRIDE * i
+        c[at:at + GAIN_STRIDE] = (axis.lam, axis.k, axis.phi, axis.k1, axis.k2)
+    p = C_PID
+    c[p + P_POS_XY], c[p + P_POS_Z] = pid.pos_xy.p, pid.pos_z.p
+    for at, stage in ((P_VEL_XY, pid.vel_xy), (P_VEL_Z, pid.vel_z), (P_RATE_RP, pid.rate_rp),
+                      (P_RATE_YAW, pid.rate_yaw)):
+        c[p + at:p + at + 4] = (stage.p, stage.i, stage.d, stage.imax)
+    c[p + P_ANGLE_RP], c[p + P_ANGLE_YAW] = pid.angle_rp.p, pid.angle_yaw.p
+    c[p + P_VMAX_XY] = g.speed_xy_max_m_s
+    up, down = g.speed_up_max_m_s, g.speed_down_max_m_s
+    c[p + P_VMAX_Z] = up if up > down else down
+    limits = ((g.pos_gain_1_s, -g.speed_xy_max_m_s, g.speed_xy_max_m_s, g.accel_xy_max_m_s2),) * 2 + (
+        (g.pos_gain_1_s, -up, down, g.accel_z_max_m_s2),
+        (g.yaw_gain_1_s, -g.yaw_rate_max_rad_s, g.yaw_rate_max_rad_s, g.yaw_accel_max_rad_s2))
+    for i, (k, lo, hi, acc) in enumerate(limits):
+        c[C_SHAPERS + 5 * i:C_SHAPERS + 5 * i + 5] = (k, lo, hi, acc, acc / (k * k))
+    c[C_FILT_W] = g.attitude_filter_rad_s
+    c[C_THRUST_MAX] = n * kt * rotor.omega_max_rad_s * rotor.omega_max_rad_s
+    # SIM_MOT_WMIN above SIM_MOT_WMAX cannot fly (a pre-arm failure); the mixer then works
+    # with the upper limit alone
+    w_lo = rotor.omega_min_rad_s if rotor.omega_min_rad_s <= rotor.omega_max_rad_s else 0.0
+    block = pack_mixer(allocation_matrix(a, motors), w_lo, rotor.omega_max_rad_s, tuple(failed),
+                       reallocate)
+    c[C_MIXER:C_MIXER + len(block)] = block
+    return np.array(c, dtype=np.float64)
+
+
+def initial_state(c, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0, omega_rad_s: float = 0.0,
+                  on_ground: bool = True) -> np.ndarray:
+    """A state buffer at rest at ``pos_ned_m`` with heading ``yaw_rad``, every rotor at
+    ``omega_rad_s``, disarmed, with the kin block filled and the reference here."""
+    st = np.zeros(S_SIZE)
+    st[S_X:S_X + 3] = pos_ned_m
+    plant.rest_attitude(st, S_X, c, float(yaw_rad))
+    x0 = S_X + state_size(Model(int(c[C_MODEL])), 0)
+    for i in range(int(c[C_N])):
+        st[x0 + i] = float(omega_rad_s)
+    st[F_GROUND] = 1.0 if on_ground else 0.0
+    plant.kinematics(st, c)
+    hold_reference_here(st)
+    return st
