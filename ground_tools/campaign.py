@@ -132,9 +132,20 @@ def draw(campaign: Campaign, run: int, rotors: int = 6) -> Draw:
     return Draw(run, env_seed, environment, scales, failure, values)
 
 
-def configs_of(name: str, d: Draw) -> tuple[Config, Config]:
-    """(what the controller is configured with, the truth it flies) for configuration ``name``."""
-    config = Config.from_dict({**CONFIGS[name], "environment": d.environment})
+def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` merged into it, table by table."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = merged(out[key], value) if isinstance(value, dict) and isinstance(
+            out.get(key), dict) else value
+    return out
+
+
+def configs_of(name: str, d: Draw, overrides: dict[str, Any] | None = None) -> tuple[Config, Config]:
+    """(what the controller is configured with, the truth it flies) for configuration ``name``,
+    with ``overrides`` (config tables, e.g. ``{"smc": {"z": {"k": 2.0}}}``) merged into it; the
+    truth has the same gains."""
+    config = Config.from_dict({**merged(CONFIGS[name], overrides or {}), "environment": d.environment})
     a, r = config.airframe, config.rotor
     sc = d.scales
     truth = config.replace(

@@ -16,6 +16,9 @@ Vehicle k of a batch flies exactly the trajectory it flies alone (the same
     >>> bool(np.all(np.abs(batch.pos_ned_m[:, 0] - 2.0) < 0.3))
     True
 
+:meth:`Batch.start_stats` and :meth:`Batch.hold` reduce each flight, in the compiled loop, to
+its errors, its command variation and its loss of control (:meth:`Batch.stats`).
+
 The buffers are public: ``st``, ``c``, ``es``, ``ec`` (one row per vehicle; layouts in
 :mod:`mavhexa.core.flight.layout` and :mod:`mavhexa.core.flight.environment`).
 """
@@ -23,15 +26,34 @@ The buffers are public: ``st``, ``c``, ``es``, ``ec`` (one row per vehicle; layo
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from mavhexa.core.flight import jit
 from mavhexa.core.flight import layout as L
+from mavhexa.core.flight import stats
 from mavhexa.core.flight.tick import run_batch, run_ticks
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.params import Config
 from mavhexa.core.vehicle import Vehicle
+
+
+class FlightStats(NamedTuple):
+    """What each vehicle's flight statistics add up to since :meth:`Batch.start_stats`
+    ((N,) arrays; errors against the set point block, over the ticks held)."""
+
+    ticks: np.ndarray           # ticks counted
+    held: np.ndarray            # ticks with the hold flag set
+    alt_rms_m: np.ndarray
+    yaw_rms_deg: np.ndarray
+    horiz_rms_m: np.ndarray
+    alt_peak_m: np.ndarray      # the largest |altitude error| held, m
+    horiz_peak_m: np.ndarray    # the largest horizontal error held, m
+    cmd_variation_rad_s: np.ndarray  # sum over ticks and rotors of |change of omega_cmd|
+    saturated_frac: np.ndarray  # the fraction of ticks the mixer saturated
+    lost_control: np.ndarray    # bool: off the shaped reference too far for too long
+    crashed: np.ndarray         # bool: off the reference and on the ground too long
 
 
 class Batch:
@@ -76,6 +98,7 @@ class Batch:
         for k, (v, e) in enumerate(zip(self.vehicles, self.envs)):
             self.ec[k, :len(e.ec)] = e.ec
             v.st, v.c, e.es = self.st[k], self.c[k], self.es[k]  # the rows, shared
+        self._rngs = jit.objects([e.rng for e in self.envs])  # the same generators
 
     def __len__(self) -> int:
         return len(self.vehicles)
@@ -94,6 +117,11 @@ class Batch:
     def euler_rad(self) -> np.ndarray:
         """(N, 3) roll, pitch, yaw, rad."""
         return self._rows(L.K_EUL, 3)
+
+    @property
+    def nan_rejects(self) -> np.ndarray:
+        """(N,) steps whose new state was not finite and was dropped."""
+        return self._rows(L.F_NAN, 1)[:, 0].astype(int)
 
     @property
     def time_s(self) -> np.ndarray:
@@ -120,6 +148,35 @@ class Batch:
         for v, row in zip(self.vehicles, sp):
             v.st[L.S_SP:L.S_SP + L.SP_SIZE] = row
 
+    def start_stats(self, lost_m: float, lost_s: float, crash_s: float) -> None:
+        """Zero and start every vehicle's flight statistics (:mod:`mavhexa.core.flight.stats`),
+        judging loss of control as ``lost_m`` (m) off the shaped reference for ``lost_s`` (s),
+        and a crash as that on the ground for ``crash_s`` (s). Nothing is held until
+        :meth:`hold`."""
+        for v in self.vehicles:
+            stats.start(v.st, float(lost_m), float(lost_s), float(crash_s))
+
+    def hold(self, held: bool | Sequence[bool]) -> None:
+        """Whether the coming ticks count towards the errors held (all, or one flag each)."""
+        flags = [held] * len(self) if isinstance(held, bool) else held
+        for v, h in zip(self.vehicles, flags):
+            v.st[L.S_STATS + L.ST_HOLD] = 1.0 if h else 0.0
+
+    def stats(self) -> FlightStats:
+        """Every vehicle's flight statistics so far."""
+        b = np.array(self._rows(L.S_STATS, L.ST_SIZE))
+        held = np.maximum(b[:, L.ST_HELD], 1.0)
+        ticks = b[:, L.ST_TICKS]
+        return FlightStats(
+            ticks=ticks, held=b[:, L.ST_HELD],
+            alt_rms_m=np.sqrt(b[:, L.ST_SQ_ALT] / held),
+            yaw_rms_deg=np.sqrt(b[:, L.ST_SQ_YAW] / held),
+            horiz_rms_m=np.sqrt(b[:, L.ST_SQ_HORIZ] / held),
+            alt_peak_m=b[:, L.ST_MAX_ALT], horiz_peak_m=b[:, L.ST_MAX_HORIZ],
+            cmd_variation_rad_s=b[:, L.ST_CHATTER],
+            saturated_frac=b[:, L.ST_SATURATED] / np.maximum(ticks, 1.0),
+            lost_control=b[:, L.ST_LOST] != 0.0, crashed=b[:, L.ST_CRASHED] != 0.0)
+
     def step(self, ticks: int = 1) -> None:
         """Advance every vehicle by ``ticks`` ticks of ``dt_s``."""
         if not jit.HAVE_NUMBA:
@@ -127,15 +184,9 @@ class Batch:
                 for _ in range(ticks):
                     v.advance(self.dt_s, bool(a), e)
             return
-        left = np.full(len(self), int(ticks), dtype=np.int64)
-        need = np.zeros(len(self), dtype=np.int64)
-        while True:
-            if len(self) == 1:  # no parallel loop: its second thread would only wait
-                left[0], need[0] = run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0],
-                                             self.dt_s, bool(self.armed[0]), int(left[0]))
-            else:
-                run_batch(self.st, self.c, self.es, self.ec, self.dt_s, self.armed, left, need)
-            for k in np.flatnonzero(need):  # its noise block is used up
-                self.envs[k].refill()
-            if not left.any():
-                break
+        if len(self) == 1:  # no parallel loop: its second thread would only wait
+            run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0], self.envs[0].rng, self.dt_s,
+                      bool(self.armed[0]), int(ticks))
+        else:
+            run_batch(self.st, self.c, self.es, self.ec, self._rngs, self.dt_s, self.armed,
+                      int(ticks))

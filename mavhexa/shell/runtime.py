@@ -56,6 +56,9 @@ ERRORS_KEPT = 20000      # tick-time errors kept for percentiles
 RTF_WINDOW_S = 1.0       # wall time over which the real-time factor is measured
 PAUSED_POLL_S = 0.01     # while paused: how often the loop reads the sockets
 TIMER_RESOLUTION_S = 0.001  # epoll waits whole milliseconds
+#: a tick this close to due (a fraction of its period) is due: a clock that wakes a rounding
+#: error early must not be answered with a sleep of 1e-18 s, again and again
+DUE_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -143,7 +146,7 @@ class Runtime:
                     t0 = clock() - n * period
                     continue
                 if period > 0.0:
-                    behind = int((now - t0) / period) + 1 - n
+                    behind = int((now - t0) / period + DUE_TOLERANCE) + 1 - n
                     if behind <= 0:
                         await asyncio.sleep(t0 + n * period - now)
                         continue

@@ -1,8 +1,8 @@
 """Flights that exercise every branch of the core, summarised as digests of its buffers.
 
 ``python -m tests.core.scenarios`` prints one JSON object, scenario name -> list of SHA-256
-digests of the state buffer (every 50 ticks and at the end). The same run compiled and as
-plain Python (``MAVHEXA_JIT=0``) must print the same digests.
+digests of the state buffer, flight statistics included (every 50 ticks and at the end). The
+same run compiled and as plain Python (``MAVHEXA_JIT=0``) must print the same digests.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ import json
 
 import numpy as np
 
+from mavhexa.core.flight import layout as L
+from mavhexa.core.flight import stats
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.params import Config
 from mavhexa.core.vehicle import Setpoint, Vehicle
@@ -75,10 +77,12 @@ def run(name=None) -> dict[str, list[str]]:
         env = Environment(cfg.environment, np.random.default_rng(11))
         dt = 1.0 / cfg.sim.rate_hz
         pending = dict(events)
+        stats.start(v.st, 2.0, 0.5, 1.0)  # the flight statistics too, held in the second half
         marks = []
         for i in range(ticks):
             if i in pending:
                 pending[i](v)
+            v.st[L.S_STATS + L.ST_HOLD] = float(i >= ticks // 2)
             v.step(dt, plan(v.time_s), env)
             if i % 50 == 0:
                 marks.append(digest(v.st))

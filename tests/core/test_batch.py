@@ -120,3 +120,76 @@ def test_a_model_error_is_the_plant_s_alone_and_the_observer_absorbs_it():
     assert c[L.C_INV_M] == pytest.approx(1.0 / (1.2 * Config().airframe.mass_kg))
     with pytest.raises(ValueError, match="frame"):
         Batch([Config()], truths=[Config.from_dict({"airframe": {"frame_type": 1}})])
+
+
+def _recorded_flight(ticks: int = 1200):
+    """Two vehicles of WINDY with their statistics on (held in the second half), and every
+    tick's position, yaw, commands, shaped reference and saturation flag recorded."""
+    b = Batch([CONFIGS[1], CONFIGS[3]], seeds=[2, 7], pos_ned_m=[START[1], START[3]],
+              hovering=True)
+    t = np.array([TARGETS[1], TARGETS[3]])
+    b.set_setpoints(t[:, :3], t[:, 3])
+    b.start_stats(0.3, 0.2, 0.5)
+    rec = {k: [] for k in ("pos", "yaw", "cmd", "ref", "sat", "ground", "held")}
+    for i in range(ticks):
+        b.hold(i >= ticks // 2)
+        b.step(1)
+        st = b.st
+        rec["pos"].append(b.pos_ned_m.copy())
+        rec["yaw"].append(b.euler_rad[:, 2].copy())
+        rec["cmd"].append(st[:, L.S_CMD:L.S_CMD + 6].copy())
+        rec["ref"].append(st[:, [L.S_SHAPER, L.S_SHAPER + 3, L.S_SHAPER + 6]].copy())
+        rec["sat"].append(st[:, L.F_SATURATED] != 0.0)
+        rec["ground"].append(st[:, L.F_GROUND] != 0.0)
+        rec["held"].append(i >= ticks // 2)
+    return b, t, {k: np.array(v) for k, v in rec.items()}
+
+
+def test_the_flight_statistics_are_what_the_recorded_flight_says():
+    b, t, r = _recorded_flight()
+    s = b.stats()
+    h = r["held"]
+    alt = (-r["pos"][h, :, 2]) - (-t[:, 2])
+    yaw = np.degrees(np.angle(np.exp(1j * (r["yaw"][h] - t[:, 3]))))
+    horiz = np.hypot(r["pos"][h, :, 0] - t[:, 0], r["pos"][h, :, 1] - t[:, 1])
+    close = dict(rel=1e-12, abs=1e-15)
+    assert s.ticks.tolist() == [1200, 1200] and s.held.tolist() == [600, 600]
+    assert s.alt_rms_m == pytest.approx(np.sqrt(np.mean(alt ** 2, axis=0)), **close)
+    assert s.yaw_rms_deg == pytest.approx(np.sqrt(np.mean(yaw ** 2, axis=0)), **close)
+    assert s.horiz_rms_m == pytest.approx(np.sqrt(np.mean(horiz ** 2, axis=0)), **close)
+    assert s.alt_peak_m == pytest.approx(np.abs(alt).max(axis=0), **close)
+    assert s.horiz_peak_m == pytest.approx(horiz.max(axis=0), **close)
+    assert s.cmd_variation_rad_s == pytest.approx(np.abs(np.diff(r["cmd"], axis=0)).sum(axis=(0, 2)), **close)
+    assert s.saturated_frac == pytest.approx(r["sat"].mean(axis=0), **close)
+    # loss of control as the thresholds say (0.3 m off the reference for 0.2 s, here), per vehicle
+    off = np.linalg.norm(r["ref"] - r["pos"], axis=2) > 0.3
+    run = np.zeros(2)
+    lost = np.zeros(2, bool)
+    for row in off:
+        run = np.where(row, run + 1, 0)
+        lost |= run >= 0.2 * 400 - 1e-9
+    assert s.lost_control.tolist() == lost.tolist() and not s.crashed.any()
+
+
+def test_statistics_leave_the_flight_alone():
+    """With the statistics on, every other part of the state has the same bits as without."""
+    b, _, _ = _recorded_flight(400)
+    plain = Batch([CONFIGS[1], CONFIGS[3]], seeds=[2, 7], pos_ned_m=[START[1], START[3]],
+                  hovering=True)
+    t = np.array([TARGETS[1], TARGETS[3]])
+    plain.set_setpoints(t[:, :3], t[:, 3])
+    plain.step(400)
+    rest = np.r_[0:L.S_STATS, L.S_STATS + L.ST_SIZE:L.S_SIZE]
+    assert np.array_equal(b.st[:, rest], plain.st[:, rest])
+
+
+def test_a_vehicle_pushed_into_the_ground_is_a_crash_and_a_loss_of_control():
+    slam = {"disturbances": [{"kind": "step", "vector_ned": [0.0, 0.0, 60.0], "t0_s": 0.5}]}
+    b = Batch([Config(), Config.from_dict({"environment": slam})], pos_ned_m=[(0.0, 0.0, -10.0)] * 2,
+              hovering=True)
+    b.set_setpoints(pos_ned_m=[(0.0, 0.0, -10.0)] * 2)
+    b.start_stats(5.0, 0.5, 2.0)  # the autopilot's thresholds
+    b.step(8 * 400)
+    s = b.stats()
+    assert s.lost_control.tolist() == [False, True] and s.crashed.tolist() == [False, True]
+    assert b.nan_rejects.tolist() == [0, 0]

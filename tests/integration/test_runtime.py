@@ -1,8 +1,11 @@
 """The scheduler in-process: pace without drift, catch-up and slips counted, pause, hooks,
-and the dashboard's SimControl view of it."""
+and the dashboard's SimControl view of it. The pacing tests run on the event loop's clock made
+virtual by looptime (the runtime is given the loop's clock), so they wait for no wall time and
+their figures are exact."""
 
 import asyncio
 import math
+import time
 
 import pytest
 
@@ -13,51 +16,60 @@ from tests.autopilot.conftest import tree
 
 
 def runtime(speedup, clock=None, rate_hz=100.0):
+    """A runtime on ``clock`` (default: the running loop's, which looptime makes virtual)."""
     link = UdpLink(LinkUrl("udpout", "127.0.0.1", 9))  # never opened: sends go nowhere
     link.fixed = ("127.0.0.1", 9)
-    kw = {} if clock is None else {"clock": clock}
-    return Runtime(Autopilot(tree()), [link], rate_hz, speedup, **kw)
+    clock = asyncio.get_running_loop().time if clock is None else clock
+    return Runtime(Autopilot(tree()), [link], rate_hz, speedup, clock=clock)
 
 
-def test_paced_run_keeps_time_without_drift():
+@pytest.mark.asyncio
+@pytest.mark.looptime
+async def test_paced_run_keeps_time_without_drift():
     rt = runtime(10.0)
-    asyncio.run(rt.run(asyncio.Event(), duration_s=3.0))
+    await rt.run(asyncio.Event(), duration_s=3.0)
     assert rt.stats.ticks == 300 and rt.ap.time_s == pytest.approx(3.0)
-    assert rt.stats.wall_s == pytest.approx(0.3, abs=0.05)
-    errors = sorted(rt.stats.tick_errors_s)
-    assert errors[len(errors) // 2] < 0.002 and rt.stats.slips == 0
+    assert rt.stats.wall_s == pytest.approx(0.299, abs=1e-9)  # tick k at k periods: the last at 299
+    assert max(rt.stats.tick_errors_s) < 1e-9 and rt.stats.slips == 0 and rt.stats.late_ticks == 0
 
 
-def test_max_speed_runs_flat_out():
-    rt = runtime(math.inf)
-    asyncio.run(rt.run(asyncio.Event(), duration_s=5.0))
+@pytest.mark.asyncio
+async def test_max_speed_runs_flat_out():
+    """On the real clock: as fast as the machine goes."""
+    rt = runtime(math.inf, time.monotonic)
+    await rt.run(asyncio.Event(), duration_s=5.0)
     assert rt.stats.ticks == 500 and rt.stats.wall_s < 1.0
 
 
-class SlowClock:
-    """A monotonic clock that jumps ahead once, as if the process had been stopped for a while."""
+class JumpingClock:
+    """The loop's clock, jumping ahead once after ``jump_at`` reads, as if the process had been
+    stopped for ``jump_s`` seconds."""
 
     def __init__(self, jump_at: int, jump_s: float) -> None:
-        import time
-        self._time, self.calls, self.jump_at, self.jump_s = time.monotonic, 0, jump_at, jump_s
+        self._time, self.calls = asyncio.get_running_loop().time, 0
+        self.jump_at, self.jump_s = jump_at, jump_s
 
     def __call__(self) -> float:
         self.calls += 1
         return self._time() + (self.jump_s if self.calls > self.jump_at else 0.0)
 
 
-def test_late_ticks_are_caught_up_and_a_long_stall_slips():
-    rt = runtime(1.0, SlowClock(20, 0.3))  # 0.3 s late: caught up (30 ticks), counted late
-    asyncio.run(rt.run(asyncio.Event(), duration_s=0.5))
+@pytest.mark.asyncio
+@pytest.mark.looptime
+async def test_late_ticks_are_caught_up_and_a_long_stall_slips():
+    rt = runtime(1.0, JumpingClock(20, 0.3))  # 0.3 s late: caught up (30 ticks), counted late
+    await rt.run(asyncio.Event(), duration_s=0.5)
     assert rt.stats.late_ticks >= 25 and rt.stats.slips == 0 and rt.stats.ticks == 50
-    rt = runtime(1.0, SlowClock(20, 3.0))  # 3 s behind: the schedule slips instead
-    asyncio.run(rt.run(asyncio.Event(), duration_s=0.3))
-    assert rt.stats.slips == 1 and rt.stats.slipped_s == pytest.approx(3.0, abs=0.1)
+    rt = runtime(1.0, JumpingClock(20, 3.0))  # 3 s behind: the schedule slips instead
+    await rt.run(asyncio.Event(), duration_s=0.3)
+    assert rt.stats.slips == 1 and rt.stats.slipped_s == pytest.approx(3.0, abs=0.02)
 
 
-def test_pause_resume_and_hooks():
+@pytest.mark.asyncio
+@pytest.mark.looptime
+async def test_pause_resume_and_hooks():
     rt = runtime(5.0)
-    sim = SimControl(rt)
+    sim = SimControl(rt, asyncio.get_running_loop().time)
     seen = []
     rt.on_tick.append(seen.append)
 
@@ -65,26 +77,25 @@ def test_pause_resume_and_hooks():
         raise RuntimeError("viewer bug")
     rt.on_tick.append(broken)
 
-    async def main():
-        stop = asyncio.Event()
-        task = asyncio.create_task(rt.run(stop))
-        await asyncio.sleep(0.1)
-        assert sim.command("pause") is None and sim.status()["paused"]
-        await asyncio.sleep(0.05)
-        t = rt.ap.time_s
-        await asyncio.sleep(0.2)
-        assert rt.ap.time_s == t  # paused: no ticks
-        sim.command("resume")
-        await asyncio.sleep(0.1)
-        assert rt.ap.time_s > t
-        stop.set()
-        await task
-    asyncio.run(main())
+    stop = asyncio.Event()
+    task = asyncio.create_task(rt.run(stop))
+    await asyncio.sleep(0.1)
+    assert rt.ap.time_s == pytest.approx(0.5)  # 0.1 s at 5x
+    assert sim.command("pause") is None and sim.status()["paused"]
+    await asyncio.sleep(0.05)
+    t = rt.ap.time_s
+    await asyncio.sleep(0.2)
+    assert rt.ap.time_s == t  # paused: no ticks
+    sim.command("resume")
+    await asyncio.sleep(0.1)
+    assert rt.ap.time_s > t
+    stop.set()
+    await task
     assert seen and seen == sorted(seen) and broken not in rt.on_tick
 
 
 def test_simcontrol_parameters_commands_and_status():
-    rt = runtime(1.0)
+    rt = runtime(1.0, time.monotonic)
     sim = SimControl(rt)
     changes = []
     sim.add_param_listener(lambda name, value: changes.append((name, value)))

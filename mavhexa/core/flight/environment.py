@@ -12,8 +12,10 @@ float buffers:
   its cursor, and the last sample.
 
 A sample is 9 floats (``S_*`` offsets): wind m/s, force N, moment N m, all NED. The noise block
-is filled by the caller (:meth:`mavhexa.core.model.environment.Environment.refill`); nothing here
-draws random numbers. See docs/environment.md for the model.
+is filled by :func:`refill` from the numpy Generator it is given (by
+:meth:`mavhexa.core.model.environment.Environment.refill`, or inside a batch's compiled loop);
+nothing else here draws random numbers, and there is no global random state. See
+docs/environment.md for the model.
 """
 
 from __future__ import annotations
@@ -206,6 +208,15 @@ def take5(es):
         i = 0
     es[ES_CURSOR] = float(i + 5)
     return ES_NOISE + i
+
+
+@standalone_kernel
+def refill(es, rng):
+    """Draw the next NOISE_BLOCK standard normals from ``rng`` (a numpy Generator; compiled, numba
+    draws the same numbers numpy would) into es's noise block, and reset its cursor."""
+    for i in range(NOISE_BLOCK):
+        es[ES_NOISE + i] = rng.standard_normal()
+    es[ES_CURSOR] = 0.0
 
 
 @kernel

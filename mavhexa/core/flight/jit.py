@@ -24,8 +24,8 @@ from __future__ import annotations
 
 from mavhexa.numba_setup import HAVE_NUMBA, numba
 
-__all__ = ["HAVE_NUMBA", "borrow", "floats", "kernel", "numba", "parallel_kernel", "prange",
-           "standalone_kernel"]
+__all__ = ["HAVE_NUMBA", "borrow", "floats", "kernel", "numba", "objects", "parallel_kernel",
+           "prange", "standalone_kernel"]
 
 
 def standalone_kernel(fn):
@@ -77,6 +77,14 @@ else:
     def borrow(array):
         """``array`` itself (plain Python counts its references anyway)."""
         return array
+
+
+def objects(items):
+    """A list of objects for compiled code (numba's typed List when compiled, else a list)."""
+    if HAVE_NUMBA:
+        from numba.typed import List
+        return List(items)
+    return list(items)
 
 
 def floats(values):

@@ -77,9 +77,22 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
                     ("attitude given", 1), ("roll", 1), ("pitch", 1),
                     ("thrust: fraction of the maximum, or < 0 for the altitude law", 1))
 
+# ------------------------------------------------------------------ the statistics block
+# relative offsets (mavhexa.core.flight.stats): on, the caller's hold flag and the
+# loss-of-control thresholds (m, s, s), then what is added up
+(ST_ON, ST_HOLD, ST_LOST_M, ST_LOST_S, ST_CRASH_S, ST_PRIMED, ST_TICKS, ST_HELD, ST_SQ_ALT,
+ ST_SQ_YAW, ST_SQ_HORIZ, ST_MAX_ALT, ST_MAX_HORIZ, ST_CHATTER, ST_SATURATED, ST_OFF_S,
+ ST_DOWN_S, ST_LOST, ST_CRASHED, ST_PREV, ST_SIZE) = offsets(
+    ("on", 1), ("hold", 1), ("lost m", 1), ("lost s", 1), ("crash s", 1), ("primed", 1),
+    ("ticks", 1), ("ticks held", 1), ("sum alt err^2 m^2", 1), ("sum yaw err^2 deg^2", 1),
+    ("sum horizontal err^2 m^2", 1), ("peak |alt err| m", 1), ("peak horizontal err m", 1),
+    ("sum |d omega_cmd| rad/s", 1), ("ticks saturated", 1), ("off the reference s", 1),
+    ("off and on the ground s", 1), ("lost control", 1), ("crashed", 1),
+    ("previous omega_cmd", MOTORS_MAX))
+
 # ------------------------------------------------------------------ the state buffer
 (S_X, S_XN, S_XT, S_K1, S_K2, S_K3, S_K4, S_KIN, S_SHAPER, S_OUT, S_MIX, S_CMD, S_TRUTH,
- S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_SCRATCH,
+ S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_STATS, S_SCRATCH,
  S_SIZE) = offsets(
     ("x", X_MAX),  # the plant state (full model 13 + n, paper 12 + n)
     ("x_new", X_MAX), ("x_tmp", X_MAX), ("k1", X_MAX), ("k2", X_MAX), ("k3", X_MAX),
@@ -101,6 +114,7 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("clip", MOTORS_MAX),  # the commands within the rotor speed limits
     ("acc", 3),  # scratch: the outer then the inner loop's accelerations
     ("flags", 5),  # on ground, armed, time s, NaN rejects, mixer saturated
+    ("stats", ST_SIZE),  # see ST_* above
     ("mixer scratch", MIX_SCRATCH))
 K_POS, K_VEL, K_QUAT, K_EUL, K_RATE, K_EUL_RATE, K_OMEGA = (S_KIN + i
                                                            for i in (0, 3, 6, 10, 13, 16, 19))

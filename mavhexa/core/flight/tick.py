@@ -1,7 +1,8 @@
 """The whole flight core for one tick, and for many vehicles at once.
 
 :func:`tick` is one step of one vehicle: the environment sample, the disturbance truth, the
-reference shaping, the controller, the mixer, the plant and the NaN guard. :func:`run_batch`
+reference shaping, the controller, the mixer, the plant and the NaN guard (and, when started,
+the flight statistics). :func:`run_batch`
 steps N independent vehicles (rows of 2-D buffers) by up to K ticks each (:func:`run_ticks`),
 in parallel across the cores when compiled; vehicle k of a batch does exactly what
 :func:`tick` does to it alone.
@@ -9,8 +10,10 @@ in parallel across the cores when compiled; vehicle k of a batch does exactly wh
 
 from __future__ import annotations
 
-from mavhexa.core.flight import control, plant
-from mavhexa.core.flight.environment import env_sample
+import numpy as np
+
+from mavhexa.core.flight import control, plant, stats
+from mavhexa.core.flight.environment import env_sample, refill
 from mavhexa.core.flight.guidance import shape, shape_xy
 from mavhexa.core.flight.jit import borrow, kernel, parallel_kernel, prange, standalone_kernel
 from mavhexa.core.flight.layout import (
@@ -36,7 +39,9 @@ from mavhexa.core.flight.layout import (
     S_SCRATCH,
     S_SHAPER,
     S_SP,
+    S_STATS,
     SP_ATTITUDE,
+    ST_ON,
 )
 from mavhexa.core.flight.mixer import mix
 
@@ -105,25 +110,25 @@ def tick(st, c, es, ec, dt, armed):
         result |= NAN_REJECT
     st[F_TIME] += dt
     plant.kinematics(st, c)
+    if st[S_STATS + ST_ON] != 0.0:
+        stats.accumulate(st, c, dt)
     return result
 
 
 @standalone_kernel
-def run_ticks(st, c, es, ec, dt, armed, ticks):
-    """Up to ``ticks`` ticks of dt (s) of one vehicle, stopping early when its noise block is used
-    up. Returns (the ticks still to do, 1 if the noise block wants a refill else 0). The tick
-    is inlined into this loop (as a call from the parallel loop, it would cost a tenth more)."""
-    while ticks > 0:
-        ticks -= 1
+def run_ticks(st, c, es, ec, rng, dt, armed, ticks):
+    """``ticks`` ticks of dt (s) of one vehicle, its noise block refilled from ``rng`` (its
+    environment's numpy Generator) whenever it is used up. The tick is inlined into this loop
+    (as a call from the parallel loop, it would cost a tenth more)."""
+    for _ in range(ticks):
         if tick(st, c, es, ec, dt, armed) & NEED_NOISE:
-            return ticks, 1
-    return 0, 0
+            refill(es, rng)
 
 
 @parallel_kernel
-def run_batch(st, c, es, ec, dt, armed, left, need):
-    """Step each vehicle k (row k of st, c, es, ec) by ``left[k]`` ticks of dt (s), armed where
-    ``armed[k]`` is nonzero. A vehicle stops early when its noise block is used up: ``left[k]``
-    is then what it has still to do, and ``need[k]`` is 1 until the caller refills it."""
+def run_batch(st, c, es, ec, rngs, dt, armed, ticks):
+    """Step each vehicle k (row k of st, c, es, ec; its generator ``rngs[k]``) by ``ticks`` ticks
+    of dt (s), armed where ``armed[k]`` is nonzero."""
     for k in prange(st.shape[0]):
-        left[k], need[k] = run_ticks(st[k], c[k], es[k], ec[k], dt, armed[k] != 0.0, left[k])
+        rng = rngs[np.int64(k)]  # a parallel loop's index is unsigned, a typed list's signed
+        run_ticks(st[k], c[k], es[k], ec[k], rng, dt, armed[k] != 0.0, ticks)

@@ -15,14 +15,12 @@ import numpy as np
 
 from mavhexa.core.flight import jit
 from mavhexa.core.flight.environment import (
-    ES_CURSOR,
-    ES_NOISE,
     ES_SIZE,
-    NOISE_BLOCK,
     SAMPLE_SIZE,
     dryden_start,
     env_sample,
     pack_constants,
+    refill,
     steady_terms,
 )
 from mavhexa.core.params import EnvironmentParams
@@ -66,10 +64,7 @@ class Environment:
 
     def refill(self) -> None:
         """Draw the next NOISE_BLOCK standard normals from rng into es; reset its cursor."""
-        noise = self.rng.standard_normal(NOISE_BLOCK)
-        es = self.es
-        es[ES_NOISE:ES_NOISE + NOISE_BLOCK] = noise.tolist() if type(es) is list else noise
-        es[ES_CURSOR] = 0.0
+        refill(self.es, self.rng)
 
     def _values(self) -> list[float]:
         out = self._out
