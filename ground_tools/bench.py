@@ -11,8 +11,8 @@ of the ticks (counted on a separate run through ``signals()``). ``plant_step_us`
 :func:`mavhexa.core.flight.plant.step` alone on a vehicle's buffers at the hover command. Each of
 these is the median over rounds of the mean wall time per call, after a warm-up.
 
-The breakdown of a tick: ``kernel_tick_us`` (``tick`` looped inside the core, no call from
-Python), ``env_sample_us`` (the environment sample alone, looped the same way),
+The breakdown of a tick: ``kernel_tick_us`` (the core's own loop, ``run_ticks``: the tick with
+its noise refills, no call from Python), ``env_sample_us`` (the environment sample alone, looped the same way),
 ``call_overhead_us`` (a compiled function that does nothing, called from Python with the
 tick's arguments: four float64 buffers, a float and a bool) and ``signals_us``
 (``Vehicle.signals()``, the records telemetry reads).
@@ -60,7 +60,7 @@ from mavhexa.core.batch import Batch
 from mavhexa.core.flight import jit, plant
 from mavhexa.core.flight import layout as L
 from mavhexa.core.flight.environment import ES_CURSOR, env_sample
-from mavhexa.core.flight.tick import tick
+from mavhexa.core.flight.tick import run_ticks
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.model.rotors import hover_speed_rad_s
 from mavhexa.core.params import Config, EnvironmentParams
@@ -136,19 +136,20 @@ def saturated_fraction(cfg: Config, failed: tuple[int, ...], ticks: int) -> floa
 
 
 def core_buffers(cfg: Config) -> tuple:
-    """(st, c, es, ec) of a hovering vehicle as the core takes them (lists in plain Python)."""
+    """(st, c, es, ec, rng) of a hovering vehicle as the core takes them (lists in plain
+    Python)."""
     vehicle, env = hover_vehicle(cfg)
     vehicle.step(1.0 / cfg.sim.rate_hz, HOVER, env)  # loads the set point block
     st, c = vehicle.st, vehicle.c
     if not jit.HAVE_NUMBA:
         st, c = st.tolist(), c.tolist()
-    return st, c, env.es, env.ec
+    return st, c, env.es, env.ec, env.rng
 
 
 def plant_step_us(calls: int, rounds: int, warmup: int) -> float:
     """:func:`mavhexa.core.flight.plant.step` alone at the hover command in PLANT_ENV, us."""
     cfg = Config()
-    st, c, _, _ = core_buffers(cfg)
+    st, c, _, _, _ = core_buffers(cfg)
     n = len(cfg.airframe.motors)
     w = hover_speed_rad_s(cfg.airframe, n)
     for i in range(n):
@@ -162,15 +163,6 @@ def _uncached(fn):
     """``fn`` compiled without numba's disk cache (it would be keyed on this file alone, not on
     the core it calls), or ``fn`` itself without numba."""
     return jit.numba.njit(fn) if jit.HAVE_NUMBA else fn
-
-
-@_uncached
-def _ticks(st, c, es, ec, dt, n):
-    """n hover ticks inside the core; the noise block is reused instead of refilled."""
-    for _ in range(n):
-        if tick(st, c, es, ec, dt, True) & L.NEED_NOISE:
-            es[ES_CURSOR] = 0.0
-    return st[L.F_TIME]
 
 
 @_uncached
@@ -204,12 +196,12 @@ def breakdown(calls: int, rounds: int) -> dict:
     """kernel_tick_us, env_sample_us, call_overhead_us (None without numba), signals_us."""
     cfg = light_config()
     dt = 1.0 / cfg.sim.rate_hz
-    st, c, es, ec = core_buffers(cfg)
-    _, _, es2, ec2 = core_buffers(cfg)
+    st, c, es, ec, rng = core_buffers(cfg)
+    _, _, es2, ec2, _ = core_buffers(cfg)
     vehicle, env = hover_vehicle(cfg)
     vehicle.step(dt, HOVER, env)
     return {
-        "kernel_tick_us": in_core_us(_ticks, (st, c, es, ec, dt), calls, rounds),
+        "kernel_tick_us": in_core_us(run_ticks, (st, c, es, ec, rng, dt, True), calls, rounds),
         "env_sample_us": in_core_us(_env_samples, (es2, ec2, dt, jit.floats([0.0] * 9)), calls,
                                     rounds),
         "call_overhead_us": (per_call_us(_nothing, (st, c, es, ec, dt, True), calls, rounds,

@@ -32,7 +32,7 @@ def positive(value) -> bool:
 
 @pytest.fixture(scope="module")
 def quick() -> dict:
-    out = run_bench("--json", "--quick")  # about 15 s on 2 cores, the process figures included
+    out = run_bench("--json", "--quick")  # about 30 s on 2 cores, the process figures included
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
 
@@ -60,11 +60,12 @@ def test_quick_json_has_the_batch_at_every_n(quick):
 
 
 @pytest.mark.slow
-def test_table_and_no_process():
-    out = run_bench("--quick", "--no-process")
-    assert out.returncode == 0, out.stderr
-    assert "Vehicle.step, SMC" in out.stdout and "N=10000" in out.stdout
-    assert "vehicle process" not in out.stdout
+def test_the_table_shows_the_figures_and_no_process_section_without_them(quick):
+    from ground_tools.bench import table
+    text = table(quick)
+    assert "Vehicle.step, SMC" in text and "N=10000" in text and "vehicle process" in text
+    alone = {k: v for k, v in quick.items() if k not in PROCESS_KEYS}
+    assert "vehicle process" not in table(alone)
 
 
 def test_help():
