@@ -6,7 +6,8 @@ loop, reads no environment variable and draws from no global random state
 
 - ``flight``: the flight core, compiled by numba or run as plain Python (plant, mixer, laws,
   guidance, environment, one tick);
-- ``vehicle`` and ``batch``: one vehicle, or N stepped in one call;
+- ``vehicle`` and ``batch``: one vehicle, or N stepped in one call; ``fleet``: N autopilots
+  whose vehicles step together;
 - ``model``: the frame table, the rotors and motors, the environment's facade;
 - ``params`` and ``frames``: the configuration, and the NED/FRD frames;
 - ``autopilot``: the MAVLink vehicle (modes, commands, missions, parameters, telemetry,

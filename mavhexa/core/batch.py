@@ -30,9 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mavhexa.core.flight import jit
+from mavhexa.core.flight import jit, stats
 from mavhexa.core.flight import layout as L
-from mavhexa.core.flight import stats
 from mavhexa.core.flight.tick import run_batch, run_ticks
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.params import Config
@@ -88,17 +87,53 @@ class Batch:
         self.envs = [Environment(cfg.environment, np.random.default_rng(s))
                      for cfg, s in zip(configs, seeds)]
         self.armed = np.zeros(n)
-        if not jit.HAVE_NUMBA:  # plain Python: each vehicle on its own buffers
+        self._stack()
+
+    @classmethod
+    def of(cls, vehicles: Sequence[Vehicle], envs: Sequence[Environment],
+           dt_s: float | None = None) -> Batch:
+        """A batch of vehicles (and their environments) that exist already: their buffers
+        become the batch's rows, and they go on as they were."""
+        if not vehicles or len(vehicles) != len(envs):
+            raise ValueError("one environment per vehicle, and at least one vehicle")
+        batch = cls.__new__(cls)
+        batch.dt_s = 1.0 / vehicles[0].config.sim.rate_hz if dt_s is None else float(dt_s)
+        batch.vehicles, batch.envs = list(vehicles), list(envs)
+        batch.armed = np.zeros(len(vehicles))
+        batch._stack()
+        return batch
+
+    def _stack(self) -> None:
+        """Stack the vehicles' buffers as rows, and point each vehicle at its rows (plain
+        Python: each vehicle keeps its own buffers)."""
+        if jit.HAVE_NUMBA:
+            n, width = len(self.vehicles), max(len(e.ec) for e in self.envs)
+            self.st = np.stack([v.st for v in self.vehicles])
+            self.c = np.stack([v.c for v in self.vehicles])
+            self.es = np.stack([np.asarray(e.es) for e in self.envs])
+            self.ec = np.zeros((n, width))
+            for k, (v, e) in enumerate(zip(self.vehicles, self.envs)):
+                self.ec[k, :len(e.ec)] = e.ec
+                v.st, v.c, e.es, e.ec = self.st[k], self.c[k], self.es[k], self.ec[k]  # shared
+            self._rngs = jit.objects([e.rng for e in self.envs])  # the same generators
+        self._held = [(v, v.st, v.c, e, e.es, e.ec) for v, e in zip(self.vehicles, self.envs)]
+
+    def adopt(self, vehicles: Sequence[Vehicle], envs: Sequence[Environment]) -> None:
+        """Take the vehicles and environments as they are now: one replaced (a reset), or a
+        buffer of one replaced (new environment parameters), is stacked in again."""
+        held = self._held
+        if len(vehicles) == len(held) and all(
+                v is h[0] and v.st is h[1] and v.c is h[2] and e is h[3] and e.es is h[4]
+                and e.ec is h[5] for v, e, h in zip(vehicles, envs, held)):
             return
-        width = max(len(e.ec) for e in self.envs)
-        self.st = np.stack([v.st for v in self.vehicles])
-        self.c = np.stack([v.c for v in self.vehicles])
-        self.es = np.stack([np.asarray(e.es) for e in self.envs])
-        self.ec = np.zeros((n, width))
-        for k, (v, e) in enumerate(zip(self.vehicles, self.envs)):
-            self.ec[k, :len(e.ec)] = e.ec
-            v.st, v.c, e.es = self.st[k], self.c[k], self.es[k]  # the rows, shared
-        self._rngs = jit.objects([e.rng for e in self.envs])  # the same generators
+        self.vehicles, self.envs = list(vehicles), list(envs)
+        self.armed = np.resize(self.armed, len(self.vehicles))
+        self._stack()
+
+    def load(self, k: int, setpoint) -> None:
+        """Vehicle k flies to ``setpoint`` (a :class:`~mavhexa.core.vehicle.Setpoint`; None:
+        motors off) from the next step."""
+        self.armed[k] = 1.0 if self.vehicles[k].load(setpoint) else 0.0
 
     def __len__(self) -> int:
         return len(self.vehicles)
@@ -177,16 +212,18 @@ class Batch:
             saturated_frac=b[:, L.ST_SATURATED] / np.maximum(ticks, 1.0),
             lost_control=b[:, L.ST_LOST] != 0.0, crashed=b[:, L.ST_CRASHED] != 0.0)
 
-    def step(self, ticks: int = 1) -> None:
-        """Advance every vehicle by ``ticks`` ticks of ``dt_s``."""
+    def step(self, ticks: int = 1, which: Sequence[bool] | None = None) -> None:
+        """Advance every vehicle (or those ``which`` says) by ``ticks`` ticks of ``dt_s``."""
+        todo = np.full(len(self), int(ticks), dtype=np.int64)
+        if which is not None:
+            todo[~np.asarray(which, dtype=bool)] = 0
         if not jit.HAVE_NUMBA:
-            for v, e, a in zip(self.vehicles, self.envs, self.armed):
-                for _ in range(ticks):
+            for v, e, a, n in zip(self.vehicles, self.envs, self.armed, todo):
+                for _ in range(n):
                     v.advance(self.dt_s, bool(a), e)
             return
         if len(self) == 1:  # no parallel loop: its second thread would only wait
             run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0], self.envs[0].rng, self.dt_s,
-                      bool(self.armed[0]), int(ticks))
+                      bool(self.armed[0]), int(todo[0]))
         else:
-            run_batch(self.st, self.c, self.es, self.ec, self._rngs, self.dt_s, self.armed,
-                      int(ticks))
+            run_batch(self.st, self.c, self.es, self.ec, self._rngs, self.dt_s, self.armed, todo)

@@ -239,12 +239,16 @@ class Vehicle:
 
     def step(self, dt_s: float, setpoint: Setpoint | None, env: Environment) -> None:
         """Advance the vehicle by ``dt_s``; ``setpoint=None`` means disarmed (motors off)."""
-        st = self.st
+        self.advance(dt_s, self.load(setpoint), env)
+
+    def load(self, setpoint: Setpoint | None) -> bool:
+        """Put ``setpoint`` in the set point block for the next step (a batch steps it); whether
+        the vehicle flies (None: disarmed, motors off)."""
         if setpoint is not None and setpoint is not self._sp_loaded:
-            st[L.S_SP:L.S_SP + L.SP_SIZE] = setpoint.block()
+            self.st[L.S_SP:L.S_SP + L.SP_SIZE] = setpoint.block()
             self._sp_loaded = setpoint
-        self.advance(dt_s, setpoint is not None, env)
         self._setpoint = setpoint
+        return setpoint is not None
 
     def advance(self, dt_s: float, armed: bool, env: Environment) -> None:
         """One tick towards the set point block already in ``st`` (armed), or motors off."""

@@ -1,18 +1,30 @@
 """The scheduler in-process: pace without drift, catch-up and slips counted, pause, hooks,
 and the dashboard's SimControl view of it. The pacing tests run on the event loop's clock made
 virtual by looptime (the runtime is given the loop's clock), so they wait for no wall time and
-their figures are exact."""
+their figures are exact. (looptime's loop is used directly; its pytest plugin is off, see
+pyproject.toml.)"""
 
 import asyncio
 import math
 import time
 
+import looptime
 import pytest
 
 from mavhexa.core.autopilot.autopilot import Autopilot
 from mavhexa.shell.runtime import Runtime, SimControl
 from mavhexa.shell.udp import LinkUrl, UdpLink
 from tests.autopilot.conftest import tree
+
+
+def on_virtual_time(main):
+    """Run the coroutine function ``main`` on an event loop whose clock is virtual: it moves
+    on, at once, to the next timer whenever every task waits."""
+    loop = looptime.new_event_loop()
+    try:
+        return loop.run_until_complete(main())
+    finally:
+        loop.close()
 
 
 def runtime(speedup, clock=None, rate_hz=100.0):
@@ -23,21 +35,24 @@ def runtime(speedup, clock=None, rate_hz=100.0):
     return Runtime(Autopilot(tree()), [link], rate_hz, speedup, clock=clock)
 
 
-@pytest.mark.asyncio
-@pytest.mark.looptime
-async def test_paced_run_keeps_time_without_drift():
-    rt = runtime(10.0)
-    await rt.run(asyncio.Event(), duration_s=3.0)
+def test_paced_run_keeps_time_without_drift():
+    async def main():
+        rt = runtime(10.0)
+        await rt.run(asyncio.Event(), duration_s=3.0)
+        return rt
+    rt = on_virtual_time(main)
     assert rt.stats.ticks == 300 and rt.ap.time_s == pytest.approx(3.0)
     assert rt.stats.wall_s == pytest.approx(0.299, abs=1e-9)  # tick k at k periods: the last at 299
     assert max(rt.stats.tick_errors_s) < 1e-9 and rt.stats.slips == 0 and rt.stats.late_ticks == 0
 
 
-@pytest.mark.asyncio
-async def test_max_speed_runs_flat_out():
+def test_max_speed_runs_flat_out():
     """On the real clock: as fast as the machine goes."""
-    rt = runtime(math.inf, time.monotonic)
-    await rt.run(asyncio.Event(), duration_s=5.0)
+    async def main():
+        rt = runtime(math.inf, time.monotonic)
+        await rt.run(asyncio.Event(), duration_s=5.0)
+        return rt
+    rt = asyncio.run(main())
     assert rt.stats.ticks == 500 and rt.stats.wall_s < 1.0
 
 
@@ -54,43 +69,44 @@ class JumpingClock:
         return self._time() + (self.jump_s if self.calls > self.jump_at else 0.0)
 
 
-@pytest.mark.asyncio
-@pytest.mark.looptime
-async def test_late_ticks_are_caught_up_and_a_long_stall_slips():
-    rt = runtime(1.0, JumpingClock(20, 0.3))  # 0.3 s late: caught up (30 ticks), counted late
-    await rt.run(asyncio.Event(), duration_s=0.5)
+def test_late_ticks_are_caught_up_and_a_long_stall_slips():
+    async def main(jump_s, duration_s):
+        rt = runtime(1.0, JumpingClock(20, jump_s))
+        await rt.run(asyncio.Event(), duration_s=duration_s)
+        return rt
+    rt = on_virtual_time(lambda: main(0.3, 0.5))  # 0.3 s late: caught up (30 ticks), counted late
     assert rt.stats.late_ticks >= 25 and rt.stats.slips == 0 and rt.stats.ticks == 50
-    rt = runtime(1.0, JumpingClock(20, 3.0))  # 3 s behind: the schedule slips instead
-    await rt.run(asyncio.Event(), duration_s=0.3)
+    rt = on_virtual_time(lambda: main(3.0, 0.3))  # 3 s behind: the schedule slips instead
     assert rt.stats.slips == 1 and rt.stats.slipped_s == pytest.approx(3.0, abs=0.02)
 
 
-@pytest.mark.asyncio
-@pytest.mark.looptime
-async def test_pause_resume_and_hooks():
-    rt = runtime(5.0)
-    sim = SimControl(rt, asyncio.get_running_loop().time)
+def test_pause_resume_and_hooks():
     seen = []
-    rt.on_tick.append(seen.append)
 
     def broken(now_s):
         raise RuntimeError("viewer bug")
-    rt.on_tick.append(broken)
 
-    stop = asyncio.Event()
-    task = asyncio.create_task(rt.run(stop))
-    await asyncio.sleep(0.1)
-    assert rt.ap.time_s == pytest.approx(0.5)  # 0.1 s at 5x
-    assert sim.command("pause") is None and sim.status()["paused"]
-    await asyncio.sleep(0.05)
-    t = rt.ap.time_s
-    await asyncio.sleep(0.2)
-    assert rt.ap.time_s == t  # paused: no ticks
-    sim.command("resume")
-    await asyncio.sleep(0.1)
-    assert rt.ap.time_s > t
-    stop.set()
-    await task
+    async def main():
+        rt = runtime(5.0)
+        sim = SimControl(rt, asyncio.get_running_loop().time)
+        rt.on_tick.append(seen.append)
+        rt.on_tick.append(broken)
+        stop = asyncio.Event()
+        task = asyncio.create_task(rt.run(stop))
+        await asyncio.sleep(0.1)
+        assert rt.ap.time_s == pytest.approx(0.5)  # 0.1 s at 5x
+        assert sim.command("pause") is None and sim.status()["paused"]
+        await asyncio.sleep(0.05)
+        t = rt.ap.time_s
+        await asyncio.sleep(0.2)
+        assert rt.ap.time_s == t  # paused: no ticks
+        sim.command("resume")
+        await asyncio.sleep(0.1)
+        assert rt.ap.time_s > t
+        stop.set()
+        await task
+        return rt
+    rt = on_virtual_time(main)
     assert seen and seen == sorted(seen) and broken not in rt.on_tick
 
 

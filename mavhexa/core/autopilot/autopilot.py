@@ -31,14 +31,29 @@ from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from pymavlink.dialects.v20.development import MAVLINK_MSG_ID_CURRENT_MODE as CURRENT_MODE_ID
+from pymavlink.dialects.v20.development import (
+    MAVLINK_MSG_ID_CURRENT_MODE as CURRENT_MODE_ID,
+)
 
 from mavhexa.core.autopilot import commands
 from mavhexa.core.autopilot.battery import Battery, shaft_power_w
 from mavhexa.core.autopilot.failsafe import Failsafe
-from mavhexa.core.autopilot.geofence import ALT_MAX, FENCE_ACTIONS, GIVE_UP_M, Geofence, fence_names
+from mavhexa.core.autopilot.geofence import (
+    ALT_MAX,
+    FENCE_ACTIONS,
+    GIVE_UP_M,
+    Geofence,
+    fence_names,
+)
 from mavhexa.core.autopilot.missions import Missions
-from mavhexa.core.autopilot.modes import ATTITUDE_MODES, GuidedRequest, Mode, ModeMachine, RtlStage, prearm_failures
+from mavhexa.core.autopilot.modes import (
+    ATTITUDE_MODES,
+    GuidedRequest,
+    Mode,
+    ModeMachine,
+    RtlStage,
+    prearm_failures,
+)
 from mavhexa.core.autopilot.params import ParamRegistry, ParamService, Tree
 from mavhexa.core.autopilot.ratelimit import TextLimiter, text_shape
 from mavhexa.core.autopilot.rc import RcInput
@@ -51,7 +66,13 @@ from mavhexa.core.autopilot.setpoints import (
     global_request,
     local_request,
 )
-from mavhexa.core.autopilot.telemetry import SENSORS, STATE_SENSORS, Telemetry, View, banner
+from mavhexa.core.autopilot.telemetry import (
+    SENSORS,
+    STATE_SENSORS,
+    Telemetry,
+    View,
+    banner,
+)
 from mavhexa.core.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
 from mavhexa.core.link.signing import Signing, apply_setup_signing
 from mavhexa.core.model.environment import Environment
@@ -190,16 +211,33 @@ class Autopilot:
     def tick(self, dt_s: float) -> list[Out]:
         """Step the vehicle by ``dt_s`` (and, at SLOW_LOOP_HZ, the modes, battery and failsafes);
         the messages now due."""
+        if not self.tick_begin(dt_s):
+            return []
+        self.vehicle.step(dt_s, self.setpoint, self.env)
+        return self.tick_end(dt_s)
+
+    @property
+    def setpoint(self) -> Setpoint | None:
+        """What the vehicle flies to at the next step (None: motors off)."""
+        return self._last_setpoint
+
+    def tick_begin(self, dt_s: float) -> bool:
+        """The part of a tick before the vehicle steps (the slow loop, when due); whether the
+        vehicle steps at all (not while rebooting). :class:`~mavhexa.core.fleet.Fleet` steps
+        many vehicles between the two halves."""
         if self._rebooting_s > 0.0:
             self._rebooting_s -= dt_s
             if self._rebooting_s <= 1e-9:
                 self._rebooting_s = 0.0
                 self._restart("Rebooted: parameters loaded from storage", self.stored_tree, boot=True)
-            return []
+            return False
         self._phase = (self._phase + 1) % self._every
         if self._phase == 0:
             self._guarded("in the slow loop", self._guide, dt_s * self._every)
-        self.vehicle.step(dt_s, self._last_setpoint, self.env)
+        return True
+
+    def tick_end(self, dt_s: float) -> list[Out]:
+        """The part of a tick after the vehicle stepped by ``dt_s``: the messages now due."""
         self.time_s += dt_s
         out: list[Out] = []
         if self.params.sending:

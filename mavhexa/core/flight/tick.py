@@ -127,8 +127,8 @@ def run_ticks(st, c, es, ec, rng, dt, armed, ticks):
 
 @parallel_kernel
 def run_batch(st, c, es, ec, rngs, dt, armed, ticks):
-    """Step each vehicle k (row k of st, c, es, ec; its generator ``rngs[k]``) by ``ticks`` ticks
-    of dt (s), armed where ``armed[k]`` is nonzero."""
+    """Step each vehicle k (row k of st, c, es, ec; its generator ``rngs[k]``) by ``ticks[k]``
+    ticks of dt (s), armed where ``armed[k]`` is nonzero."""
     for k in prange(st.shape[0]):
         rng = rngs[np.int64(k)]  # a parallel loop's index is unsigned, a typed list's signed
-        run_ticks(st[k], c[k], es[k], ec[k], rng, dt, armed[k] != 0.0, ticks)
+        run_ticks(st[k], c[k], es[k], ec[k], rng, dt, armed[k] != 0.0, ticks[k])

@@ -133,7 +133,11 @@ class PeerSession:
     def tick(self, dt_s: float) -> None:
         """Step the autopilot by ``dt_s`` (s of simulation time); what it sends waits in
         :meth:`data_to_send`."""
-        out = self.ap.tick(dt_s)
+        self.ticked(dt_s, self.ap.tick(dt_s))
+
+    def ticked(self, dt_s: float, out: Iterable[tuple[Peer | None, Any]]) -> None:
+        """What the autopilot sent for a tick of ``dt_s`` that was stepped elsewhere (by a
+        :class:`~mavhexa.core.fleet.Fleet`, with its other vehicles)."""
         self.ticked_s += dt_s
         self.send(out)
 
