@@ -115,41 +115,43 @@ def item_error(item: Any) -> tuple[int, str] | None:
     return None
 
 
+def _groups(items: Sequence[Any]):
+    """The upload as groups, in order: (index of the first item, the items of one polygon, as
+    many as its first says, or one other item)."""
+    i = 0
+    while i < len(items):
+        head = items[i]
+        n = max(int(head.p1), 1) if head.command in (POLYGON_INCLUSION, POLYGON_EXCLUSION) else 1
+        yield i, items[i:i + n]
+        i += n
+
+
 def sequence_error(items: Sequence[Any]) -> str | None:
     """Why a whole fence upload is refused (a polygon's vertices not together, or not as many
     as it says; two return points), or None."""
-    i, returns = 0, 0
-    while i < len(items):
-        item = items[i]
-        if item.command in (POLYGON_INCLUSION, POLYGON_EXCLUSION):
-            count = int(item.p1)
-            run = items[i:i + count]
-            if len(run) < count or any(v.command != item.command or v.p1 != item.p1 for v in run):
-                return f"polygon at item {i}: expected {count} vertices of the same kind"
-            i += count
-            continue
-        returns += item.command == RETURN_POINT
+    returns = 0
+    for i, run in _groups(items):
+        head = run[0]
+        if head.command in (POLYGON_INCLUSION, POLYGON_EXCLUSION) and (
+                len(run) < int(head.p1) or any(v.command != head.command or v.p1 != head.p1
+                                               for v in run)):
+            return f"polygon at item {i}: expected {int(head.p1)} vertices of the same kind"
+        returns += head.command == RETURN_POINT
         if returns > 1:
             return "more than one return point"
-        i += 1
     return None
 
 
 def zones_from_items(items: Sequence[Any], to_ne: Callable[[int, int], Vec2]) -> tuple[Zone, ...]:
     """The zones of a valid fence upload; ``to_ne`` maps (lat, lon degE7) to NE metres."""
-    zones, i = [], 0
-    while i < len(items):
-        item = items[i]
-        if item.command in (POLYGON_INCLUSION, POLYGON_EXCLUSION):
-            count = int(item.p1)
-            zones.append(Zone(item.command == POLYGON_INCLUSION,
-                              tuple(to_ne(v.x, v.y) for v in items[i:i + count])))
-            i += count
-            continue
-        if item.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION):
-            zones.append(Zone(item.command == CIRCLE_INCLUSION, centre=to_ne(item.x, item.y),
-                              radius_m=float(item.p1)))
-        i += 1
+    zones = []
+    for _, run in _groups(items):
+        head = run[0]
+        if head.command in (POLYGON_INCLUSION, POLYGON_EXCLUSION):
+            zones.append(Zone(head.command == POLYGON_INCLUSION, tuple(to_ne(v.x, v.y) for v in run)))
+        elif head.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION):
+            zones.append(Zone(head.command == CIRCLE_INCLUSION, centre=to_ne(head.x, head.y),
+                              radius_m=float(head.p1)))
     return tuple(zones)
 
 
