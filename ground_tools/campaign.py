@@ -62,7 +62,7 @@ class Campaign(Params):
     runs: int = spec(200, 1, 10_000_000)
     seed: int = spec(1, 0, 2**63 - 1)
     configs: tuple[str, ...] = ("smc", "sta", "pid")
-    seconds: float = spec(65.0, 1.0, 3600.0, unit="s")
+    seconds: float = spec(65.0, 2.5, 3600.0, unit="s")  # the gust needs 2 s inside 10-90 %
     spread: Spread = field(default_factory=Spread)
 
     def __post_init__(self) -> None:

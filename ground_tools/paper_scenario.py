@@ -113,9 +113,10 @@ def build_config(name: str) -> Config:
 
 
 def fly(name: str, seconds: float = 65.0, seed: int = 7, config: Config | None = None,
-        truth: Config | None = None) -> Run:
+        truth: Config | None = None, failure: tuple[int, float] | None = None) -> Run:
     """Fly the scenario in configuration ``name`` (or ``config``, flying ``truth``: a model
-    error); returns every tick's signals."""
+    error; ``failure``: rotor ``failure[0]`` fails at ``failure[1]`` s, as a campaign's draw
+    says); returns every tick's signals."""
     config = build_config(name) if config is None else config
     vehicle = Vehicle(config, truth=truth)
     env = Environment(config.environment, np.random.default_rng(seed))
@@ -123,8 +124,11 @@ def fly(name: str, seconds: float = 65.0, seed: int = 7, config: Config | None =
     n = int(round(seconds / dt))
     cols: dict[str, list] = {k: [] for k in ("t", "pos", "sp", "eul", "eul_sp", "yaw_sp", "ut", "ua",
                                              "w", "s", "sat", "dt", "de")}
+    fail_at = None if failure is None else int(round(failure[1] / dt))
     wall0 = time.perf_counter()
-    for _ in range(n):
+    for i in range(n):
+        if i == fail_at:
+            vehicle.fail_rotors([failure[0]])
         sp = setpoint_at(vehicle.time_s)
         vehicle.step(dt, sp, env)
         sig = vehicle.signals()

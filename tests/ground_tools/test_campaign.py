@@ -22,6 +22,7 @@ SHORT = {"seconds": 20.0}
     ({"configs": ["smc", "nope"]}, "configs"),
     ({"configs": "smc"}, "configs"),
     ({"runs": 0}, "runs"),
+    ({"seconds": 2.0}, "seconds"),
 ])
 def test_a_bad_campaign_names_the_key(data, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -41,16 +42,22 @@ def test_a_run_draws_from_its_own_seed_and_every_configuration_shares_it():
     assert abs(a.scales["mass"] - 1.0) <= 0.2 and smc.airframe.mass_kg == 4.0  # the controller's
 
 
-def test_rows_are_the_paper_scenarios_metrics_of_each_run():
-    cp = Campaign.from_dict({**SHORT, "runs": 2})
+@pytest.mark.parametrize("failure_prob", [0.0, 1.0])
+def test_rows_are_the_paper_scenarios_metrics_of_each_run(failure_prob):
+    """The same run flown alone by the paper scenario (its rotor failure too) has the same
+    metrics."""
+    cp = Campaign.from_dict({**SHORT, "runs": 2, "spread": {"rotor_failure_prob": failure_prob}})
     rows = montecarlo.fly(cp, "smc", [0, 1])
     for row in rows:
         d = draw(cp, row["run"])
+        assert (d.failure is not None) == (failure_prob == 1.0)
         config, truth = configs_of("smc", d)
-        m = ps.metrics(ps.fly("smc", cp.seconds, d.env_seed, config, truth))
+        m = ps.metrics(ps.fly("smc", cp.seconds, d.env_seed, config, truth, failure=d.failure))
         for name in montecarlo.METRICS:
             assert row[name] == pytest.approx(m[name], rel=1e-12, abs=1e-15), name
-        assert not row["lost_control"] and not row["crashed"] and row["nan_rejects"] == 0
+        assert row["nan_rejects"] == 0
+        if d.failure is None:
+            assert not row["lost_control"] and not row["crashed"]
 
 
 def test_the_same_rows_whatever_the_batching():
