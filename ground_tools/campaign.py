@@ -4,8 +4,13 @@ A campaign is a TOML file (every key optional)::
 
     runs = 200                 # per configuration
     seed = 1
-    configs = ["smc", "sta", "pid"]   # ground_tools.paper_scenario's configurations
+    configs = ["smc", "sta", "pid"]   # ground_tools.paper_scenario's, or tables below
     seconds = 65.0
+    # the set points: (t s, north m, east m, altitude m, yaw deg) from t = 0 (default: the paper's)
+    schedule = [[0, 0, 0, 10, 0], [15, 0, 0, 10, 45], [25, 0, 0, 12, 45], [32, 3, 0, 12, 45],
+                [40, 3, 3, 12, 45], [50, 3, 3, 10, 0]]
+    [config.tuned]             # a configuration of its own: the tables of mavhexa --config
+    smc = { z = { k = 2.0 } }
     [spread]
     wind_speed_m_s = 6.0       # the mean wind, uniform in [0, this], from any direction
     turbulence_w20_m_s = 4.0   # Dryden W20, uniform in [0, this]
@@ -34,7 +39,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ground_tools.paper_scenario import CONFIGS, DISTURBANCES, build_config
+from ground_tools.paper_scenario import CONFIGS, DISTURBANCES, SCHEDULE, build_config
 from mavhexa.core.params import Config, ConfigError, Params, spec
 
 
@@ -64,12 +69,29 @@ class Campaign(Params):
     configs: tuple[str, ...] = ("smc", "sta", "pid")
     seconds: float = spec(65.0, 2.5, 3600.0, unit="s")  # the gust needs 2 s inside 10-90 %
     spread: Spread = field(default_factory=Spread)
+    #: the set points, rows of (t s, north m, east m, altitude m, yaw deg), the first at t = 0
+    schedule: tuple[tuple[float, float, float, float, float], ...] = SCHEDULE
+    #: configurations of the campaign's own: (name, config tables as ``mavhexa --config`` takes)
+    tables: tuple[tuple[str, dict], ...] = ()
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        known = [c for c in CONFIGS if c != "paper"]  # the paper's 20 Hz model has its own dt
+        # the paper's 20 Hz configuration is tuned for its own scenario alone (docs/results.md)
+        known = [*(c for c in CONFIGS if c != "paper"), *(name for name, _ in self.tables)]
         if not self.configs or any(c not in known for c in self.configs):
             raise ConfigError(f"configs = {list(self.configs)!r}: each must be one of {', '.join(known)}")
+        check_schedule(self.schedule)
+
+    def table(self, name: str) -> dict[str, Any]:
+        """Configuration ``name``'s tables (before its draw's environment)."""
+        return dict(self.tables).get(name) or CONFIGS[name]
+
+    def configs_of(self, name: str, d: Draw, overrides: dict[str, Any] | None = None
+                   ) -> tuple[Config, Config]:
+        """(what the controller is configured with, the truth it flies) for configuration
+        ``name`` in run ``d``, with ``overrides`` (config tables, e.g.
+        ``{"smc": {"z": {"k": 2.0}}}``) merged into it; the truth has the same gains."""
+        return configs_of(self.table(name), d, overrides)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], prefix: str = "", base: Any = None) -> Campaign:
@@ -79,8 +101,50 @@ class Campaign(Params):
         if configs is not None and (not isinstance(configs, list)
                                     or not all(isinstance(c, str) for c in configs)):
             raise ConfigError(f"{prefix}configs must be a list of configuration names")
+        schedule = data.pop("schedule", None)
+        tables = data.pop("config", None)
+        if tables is not None and (not isinstance(tables, dict)
+                                   or not all(isinstance(t, dict) for t in tables.values())):
+            raise ConfigError(f"{prefix}config must be tables of configurations: [config.NAME]")
+        for name, table in (tables or {}).items():
+            try:
+                Config.from_dict(table)
+            except ConfigError as exc:
+                raise ConfigError(f"{prefix}config.{name}.{exc}") from None
         campaign = super().from_dict(data, prefix, base)
-        return campaign if configs is None else campaign.replace(configs=tuple(configs))
+        changes: dict[str, Any] = {}
+        if configs is not None:
+            changes["configs"] = tuple(configs)
+        if schedule is not None:
+            changes["schedule"] = schedule_of(schedule)
+        if tables is not None:
+            changes["tables"] = (*campaign.tables, *((n, t) for n, t in tables.items()))
+        return campaign.replace(**changes) if changes else campaign
+
+
+def schedule_of(rows: Any) -> tuple[tuple[float, float, float, float, float], ...]:
+    """A schedule from its TOML rows; ConfigError names the row."""
+    if not isinstance(rows, list) or not rows:
+        raise ConfigError("schedule must be a list of [t_s, north_m, east_m, alt_m, yaw_deg] rows")
+    out = []
+    for i, row in enumerate(rows):
+        if (not isinstance(row, list) or len(row) != 5
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)):
+            raise ConfigError(f"schedule[{i}] must be [t_s, north_m, east_m, alt_m, yaw_deg]")
+        out.append(tuple(float(v) for v in row))
+    return tuple(out)
+
+
+def check_schedule(schedule: Any) -> None:
+    """ConfigError unless the rows start at t = 0, go forward in time, and stay finite, within
+    10 km of home and between 0.5 and 500 m up."""
+    for i, (t, north, east, alt, yaw) in enumerate(schedule):
+        if not all(math.isfinite(v) for v in (t, north, east, alt, yaw)):
+            raise ConfigError(f"schedule[{i}]: every value must be finite")
+        if (i == 0 and t != 0.0) or (i > 0 and t <= schedule[i - 1][0]):
+            raise ConfigError(f"schedule[{i}]: the first row is at t = 0 s and the times increase")
+        if abs(north) > 10_000.0 or abs(east) > 10_000.0 or not 0.5 <= alt <= 500.0:
+            raise ConfigError(f"schedule[{i}]: north and east within 10 km, altitude 0.5 to 500 m")
 
 
 class Draw(NamedTuple):
@@ -141,11 +205,11 @@ def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def configs_of(name: str, d: Draw, overrides: dict[str, Any] | None = None) -> tuple[Config, Config]:
-    """(what the controller is configured with, the truth it flies) for configuration ``name``,
-    with ``overrides`` (config tables, e.g. ``{"smc": {"z": {"k": 2.0}}}``) merged into it; the
-    truth has the same gains."""
-    config = Config.from_dict({**merged(CONFIGS[name], overrides or {}), "environment": d.environment})
+def configs_of(table: dict[str, Any], d: Draw, overrides: dict[str, Any] | None = None
+               ) -> tuple[Config, Config]:
+    """(the controller's config, the truth it flies) from config tables ``table`` (with
+    ``overrides`` merged in) and run ``d``'s environment and model error."""
+    config = Config.from_dict({**merged(table, overrides or {}), "environment": d.environment})
     a, r = config.airframe, config.rotor
     sc = d.scales
     truth = config.replace(

@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 
 from ground_tools.campaign import Campaign
 from mavhexa.core.params import Config, ConfigError
+from mavhexa.shell.configfile import read_toml
 
 DEFAULT_BATCH = 250  # runs per task at most
 CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
@@ -73,14 +74,29 @@ def campaign_of(args: argparse.Namespace, **keys: Any) -> Campaign:
     validated; ConfigError names the key (and the file, for the file's own keys)."""
     campaign = Campaign()
     if args.campaign is not None:
-        from mavhexa.shell.configfile import read_toml
-        data = read_toml(args.campaign)
+        data = with_config_files(read_toml(args.campaign), args.campaign.parent)
         try:
             campaign = Campaign.from_dict(data)
         except ConfigError as exc:
             raise ConfigError(f"{args.campaign}: {exc}") from None
     options = {"runs": args.runs, "seed": args.seed, "seconds": args.seconds, **keys}
-    return Campaign.from_dict({k: v for k, v in options.items() if v is not None}, base=campaign)
+    options = with_config_files({k: v for k, v in options.items() if v is not None}, Path.cwd())
+    return Campaign.from_dict(options, base=campaign)
+
+
+def with_config_files(data: dict[str, Any], where: Path) -> dict[str, Any]:
+    """``data`` with each configuration named by a ``.toml`` path (relative to ``where``) read
+    into its ``[config.NAME]`` table, named by the path as given."""
+    files = [c for c in data.get("configs") or () if isinstance(c, str) and c.endswith(".toml")]
+    if not files:
+        return data
+    tables = dict(data.get("config") or {})
+    for name in files:
+        try:
+            tables[name] = read_toml(where / name)
+        except ConfigError as exc:
+            raise ConfigError(f"configs: {exc}") from None
+    return {**data, "config": tables}
 
 
 def fail(prog: str, exc: Exception | str) -> int:

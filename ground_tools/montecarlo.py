@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ground_tools.campaign import Campaign, configs_of, draw
-from ground_tools.paper_scenario import SCHEDULE, hold_mask
+from ground_tools.campaign import Campaign, draw
+from ground_tools.paper_scenario import hold_mask
 from mavhexa.core.autopilot.failsafe import CRASH_S, TRACK_LOST_M, TRACK_LOST_S
 from mavhexa.core.batch import Batch
 from mavhexa.core.model.rotors import hover_speed_rad_s
@@ -28,9 +28,10 @@ METRICS = ("alt_rms_m", "yaw_rms_deg", "horiz_rms_m", "chattering", "saturation_
 def fly(campaign: Campaign, name: str, runs: Sequence[int],
         overrides: dict[str, Any] | None = None) -> list[dict]:
     """Rows of runs ``runs`` of configuration ``name`` (with ``overrides`` merged into it, as
-    :func:`~ground_tools.campaign.configs_of` does), flown together in one batch."""
+    :meth:`~ground_tools.campaign.Campaign.configs_of` does), flown together in one batch to
+    the campaign's schedule."""
     draws = [draw(campaign, k) for k in runs]
-    pairs = [configs_of(name, d, overrides) for d in draws]
+    pairs = [campaign.configs_of(name, d, overrides) for d in draws]
     configs, truths = [p[0] for p in pairs], [p[1] for p in pairs]
     batch = Batch(configs, seeds=[d.env_seed for d in draws], truths=truths)
     n, dt = len(batch), batch.dt_s
@@ -40,8 +41,9 @@ def fly(campaign: Campaign, name: str, runs: Sequence[int],
     t = np.cumsum(np.full(ticks, dt))  # the time after each step, summed as the vehicle sums it
     before = np.concatenate(([0.0], t[:-1]))  # and before it
     # the set point row of each tick: the last whose time has come before the tick
-    row = np.searchsorted([r[0] for r in SCHEDULE], before, side="right") - 1
-    hold = hold_mask(t)
+    schedule = campaign.schedule
+    row = np.searchsorted([r[0] for r in schedule], before, side="right") - 1
+    hold = hold_mask(t, schedule)
     failing: dict[int, list[tuple[int, int]]] = {}  # tick -> (vehicle, rotor) failing then
     for k, d in enumerate(draws):
         if d.failure is not None:
@@ -51,7 +53,7 @@ def fly(campaign: Campaign, name: str, runs: Sequence[int],
     edges = sorted(e for e in edges if 0 <= e <= ticks)
     batch.start_stats(TRACK_LOST_M, TRACK_LOST_S, CRASH_S)
     for i, j in zip(edges, edges[1:]):
-        _, north, east, alt, yaw = SCHEDULE[row[i]]
+        _, north, east, alt, yaw = schedule[row[i]]
         batch.set_setpoints(pos_ned_m=np.tile((north, east, -alt), (n, 1)),
                             yaw_rad=np.full(n, math.radians(yaw)))
         batch.hold(bool(hold[i]))

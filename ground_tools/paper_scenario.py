@@ -102,9 +102,9 @@ class Run:
     nan_rejects: int
 
 
-def setpoint_at(t_s: float) -> Setpoint:
-    """The scheduled set point at time ``t_s``."""
-    row = [r for r in SCHEDULE if r[0] <= t_s][-1]
+def setpoint_at(t_s: float, schedule=SCHEDULE) -> Setpoint:
+    """The set point of ``schedule`` at time ``t_s``."""
+    row = [r for r in schedule if r[0] <= t_s][-1]
     return Setpoint((row[1], row[2], -row[3]), math.radians(row[4]))
 
 
@@ -113,10 +113,11 @@ def build_config(name: str) -> Config:
 
 
 def fly(name: str, seconds: float = 65.0, seed: int = 7, config: Config | None = None,
-        truth: Config | None = None, failure: tuple[int, float] | None = None) -> Run:
+        truth: Config | None = None, failure: tuple[int, float] | None = None,
+        schedule=SCHEDULE) -> Run:
     """Fly the scenario in configuration ``name`` (or ``config``, flying ``truth``: a model
     error; ``failure``: rotor ``failure[0]`` fails at ``failure[1]`` s, as a campaign's draw
-    says); returns every tick's signals."""
+    says; ``schedule``: other set points); returns every tick's signals."""
     config = build_config(name) if config is None else config
     vehicle = Vehicle(config, truth=truth)
     env = Environment(config.environment, np.random.default_rng(seed))
@@ -129,7 +130,7 @@ def fly(name: str, seconds: float = 65.0, seed: int = 7, config: Config | None =
     for i in range(n):
         if i == fail_at:
             vehicle.fail_rotors([failure[0]])
-        sp = setpoint_at(vehicle.time_s)
+        sp = setpoint_at(vehicle.time_s, schedule)
         vehicle.step(dt, sp, env)
         sig = vehicle.signals()
         c = sig.control
@@ -156,9 +157,10 @@ def fly(name: str, seconds: float = 65.0, seed: int = 7, config: Config | None =
 # ---------------------------------------------------------------------------- metrics
 
 
-def hold_mask(t: np.ndarray) -> np.ndarray:
-    """Ticks in the last SETTLE_WINDOW_S seconds before each set point change (and the end)."""
-    changes = [r[0] for r in SCHEDULE[1:]] + [float(t[-1])]
+def hold_mask(t: np.ndarray, schedule=SCHEDULE) -> np.ndarray:
+    """Ticks in the last SETTLE_WINDOW_S seconds before each set point change of ``schedule``
+    (and the end)."""
+    changes = [r[0] for r in schedule[1:] if r[0] <= t[-1]] + [float(t[-1])]
     mask = np.zeros(t.shape, dtype=bool)
     for c in changes:
         mask |= (t > c - SETTLE_WINDOW_S) & (t <= c)

@@ -27,7 +27,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from ground_tools import cluster
-from ground_tools.campaign import Campaign, configs_of, draw
+from ground_tools.campaign import Campaign, draw
 from ground_tools.paper_scenario import COLOURS
 from mavhexa.core.params import ConfigError
 
@@ -198,9 +198,9 @@ def plot_history(campaign: Campaign, name: str, rows: Sequence[dict], path: Path
     fig, axes = plt.subplots(2, 2, sharex=True, sharey="row", figsize=(12, 6.5))
     for col, (what, row) in enumerate(picks):
         d = draw(campaign, row["run"])
-        config, truth = configs_of(name, d)
+        config, truth = campaign.configs_of(name, d)
         run = paper_scenario.fly(name, campaign.seconds, d.env_seed, config=config, truth=truth,
-                                 failure=d.failure)
+                                 failure=d.failure, schedule=campaign.schedule)
         title = f"{name} {what}: run {row['run']}, alt_rms_m {row['alt_rms_m']:.4f}"
         if d.failure is not None:
             title += f" (rotor {d.failure[0]} failed at {d.failure[1]:.1f} s)"
@@ -219,7 +219,7 @@ def plot_history(campaign: Campaign, name: str, rows: Sequence[dict], path: Path
         bottom.legend(fontsize=8, loc="lower right")
         for ax in (top, bottom):
             ax.grid(alpha=0.3)
-            for t0, t1 in spans(paper_scenario.hold_mask(run.t), run.t):
+            for t0, t1 in spans(paper_scenario.hold_mask(run.t, campaign.schedule), run.t):
                 ax.axvspan(t0, t1, color="tab:green", alpha=0.12, lw=0)
     fig.suptitle("shaded: the hold windows the RMS figures cover")
     fig.tight_layout()
