@@ -13,13 +13,14 @@ import asyncio
 import math
 import signal
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mavhexa import __version__
 from mavhexa.core.autopilot.autopilot import DEFAULT_HOME, Autopilot
 from mavhexa.core.autopilot.params import ParamRegistry, Tree
 from mavhexa.core.autopilot.params.doc import markdown_table
+from mavhexa.core.frames import geodetic_from_ned
 from mavhexa.core.link.signing import KEY_LEN, SigningKeyError, parse_key
 from mavhexa.core.params import ConfigError
 from mavhexa.shell.configfile import load_tree
@@ -30,6 +31,7 @@ from mavhexa.shell.udp import LinkError, LinkUrl, UdpLink, parse_url
 
 GCS_PORT, API_PORT, WS_PORT = 14550, 14540, 8765
 INSTANCE_PORT_STEP = 10
+COUNT_MAX = 250  # vehicles in one process (system ids 1..255 leave room for a GCS's own)
 
 
 class UsageError(Exception):
@@ -55,8 +57,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--instance", type=int, default=0, metavar="N",
                    help="add 10*N to every default port and use sysid N+1")
     p.add_argument("--home", metavar="LAT,LON,ALT_M[,HDG_DEG]", help="home position")
+    p.add_argument("--count", type=int, default=1, metavar="N",
+                   help=f"N vehicles in one process (1..{COUNT_MAX}), system ids from --sysid on; "
+                        f"all send to the GCS port {GCS_PORT}, vehicle i (0-based) also to its "
+                        f"API port {API_PORT}+i (PX4's convention); --link replaces both, shared")
+    p.add_argument("--spacing", type=float, default=5.0, metavar="M",
+                   help="with --count: the homes on a square grid this far apart, north then "
+                        "east of --home (default 5 m)")
+    p.add_argument("--homes", metavar="FILE",
+                   help="with --count: one LAT,LON,ALT_M[,HDG_DEG] line per vehicle")
     p.add_argument("--config", metavar="FILE.toml", help="airframe, gains, disturbances, autopilot settings")
-    p.add_argument("--params", metavar="FILE", help="parameter values: loaded at start, saved on every PARAM_SET")
+    p.add_argument("--params", metavar="FILE", help="parameter values: loaded at start, saved on every PARAM_SET "
+                   "(with --count, a name with {sysid} in it: one file per vehicle)")
     p.add_argument("--log", metavar="FILE.tlog", help="write a telemetry log (tlog)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
     p.add_argument("--model", choices=("full", "paper"), help="plant model (default full)")
@@ -115,13 +127,34 @@ def ws_address(args: argparse.Namespace) -> tuple[str, int] | None:
     return host.strip("[]") or "127.0.0.1", int(port)
 
 
-def link_urls(args: argparse.Namespace) -> list[LinkUrl]:
+def link_urls(args: argparse.Namespace) -> tuple[list[LinkUrl], list[tuple[int, ...] | None]]:
+    """The links, and the vehicles each serves (None: all)."""
     if args.instance < 0 or args.instance > 100:
         raise UsageError("--instance must be 0..100")
     if args.link:
-        return [parse_url(text) for text in args.link]
+        return [parse_url(text) for text in args.link], [None] * len(args.link)
     step = INSTANCE_PORT_STEP * args.instance
-    return [LinkUrl("udpout", "127.0.0.1", GCS_PORT + step), LinkUrl("udpout", "127.0.0.1", API_PORT + step)]
+    api = [LinkUrl("udpout", "127.0.0.1", API_PORT + step + i) for i in range(args.count)]
+    return ([LinkUrl("udpout", "127.0.0.1", GCS_PORT + step), *api],
+            [None, *((i,) for i in range(args.count))])
+
+
+def swarm_homes(args: argparse.Namespace, home: tuple[float, ...]) -> list[tuple[float, ...]]:
+    """Each vehicle's home: --homes' lines, or a square grid of --spacing about --home."""
+    if args.homes:
+        try:
+            with open(args.homes, encoding="utf-8") as fh:
+                lines = [ln.strip() for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+        except OSError as exc:
+            raise UsageError(f"--homes {args.homes}: {exc.strerror}") from None
+        if len(lines) != args.count:
+            raise UsageError(f"--homes {args.homes}: {len(lines)} homes for --count {args.count}")
+        return [parse_home(line) for line in lines]
+    if not (math.isfinite(args.spacing) and 0.0 <= args.spacing <= 1000.0):
+        raise UsageError("--spacing must be 0..1000 m")
+    side = math.ceil(math.sqrt(args.count))
+    return [(*geodetic_from_ned((args.spacing * (i // side), args.spacing * (i % side), 0.0),
+                                home[:3]), home[3]) for i in range(args.count)]
 
 
 def load_signing_key(path: str) -> bytes:
@@ -149,11 +182,17 @@ def build_tree(args: argparse.Namespace) -> Tree:
 class Built:
     """What the command line asks for, built; the sockets are not bound yet."""
 
-    ap: Autopilot
+    aps: list[Autopilot]
     links: list[UdpLink]
     speedup: float
     tlog: TlogWriter | None = None
-    store: ParamStore | None = None  # the --params file, saved off the loop
+    stores: list[ParamStore | None] = field(default_factory=list)  # --params, saved off the loop
+    owners: list[tuple[int, ...] | None] = field(default_factory=list)  # the vehicles of each link
+
+    @property
+    def ap(self) -> Autopilot:
+        """The first vehicle (the dashboard's)."""
+        return self.aps[0]
 
 
 def build(args: argparse.Namespace) -> Built:
@@ -163,37 +202,48 @@ def build(args: argparse.Namespace) -> Built:
     sysid = args.sysid if args.sysid is not None else args.instance + 1
     if not 1 <= sysid <= 255:
         raise UsageError("--sysid must be 1..255")
-    urls = link_urls(args)
-    tree = build_tree(args)
+    if not 1 <= args.count <= COUNT_MAX:
+        raise UsageError(f"--count must be 1..{COUNT_MAX}")
+    if sysid + args.count - 1 > 255:
+        raise UsageError(f"--count {args.count} from --sysid {sysid} needs system ids up to "
+                         f"{sysid + args.count - 1}; the last is 255")
+    if args.count > 1 and args.params and "{sysid}" not in args.params:
+        raise UsageError("--params with --count: the file name needs {sysid} (one file per vehicle)")
+    urls, owners = link_urls(args)
+    homes = swarm_homes(args, home) if args.count > 1 else [home]
+    base = build_tree(args)
     registry = ParamRegistry()
-    store = None
-    if args.params:
-        path = Path(args.params)
-        stale = remove_stale_temps(path)
-        if stale:
-            print(f"mavhexa: {path}: removed {len(stale)} temporary file(s) of an interrupted save",
-                  file=sys.stderr)
-        if path.exists():
-            tree, unknown = apply_file(registry, tree, path)
-            if unknown:
-                print(f"mavhexa: {path}: ignored unknown parameters: {', '.join(unknown)}",
-                      file=sys.stderr)
-        elif not path.parent.is_dir():
-            raise ConfigError(f"--params {path}: folder {path.parent} does not exist")
     key = load_signing_key(args.signing_key) if args.signing_key else None
-    if args.params:
-        store = ParamStore(args.params, registry)
-    ap = Autopilot(tree, home=home, sysid=sysid, seed=args.seed,
-                   persist=None if store is None else store.save)
-    ap.signing.set_key(key)
-    ap.signing.unsigned_read_only = not args.signing_strict
+    aps, stores = [], []
+    for i in range(args.count):
+        tree, store = base, None
+        if args.params:
+            path = Path(args.params.replace("{sysid}", str(sysid + i)))
+            stale = remove_stale_temps(path)
+            if stale:
+                print(f"mavhexa: {path}: removed {len(stale)} temporary file(s) of an interrupted "
+                      "save", file=sys.stderr)
+            if path.exists():
+                tree, unknown = apply_file(registry, tree, path)
+                if unknown:
+                    print(f"mavhexa: {path}: ignored unknown parameters: {', '.join(unknown)}",
+                          file=sys.stderr)
+            elif not path.parent.is_dir():
+                raise ConfigError(f"--params {path}: folder {path.parent} does not exist")
+            store = ParamStore(path, registry)
+        ap = Autopilot(tree, home=homes[i], sysid=sysid + i, seed=args.seed + i,
+                       persist=None if store is None else store.save)
+        ap.signing.set_key(key)
+        ap.signing.unsigned_read_only = not args.signing_strict
+        aps.append(ap)
+        stores.append(store)
     tlog = None
     if args.log:
         try:
             tlog = TlogWriter(args.log)
         except OSError as exc:
             raise ConfigError(f"--log {args.log}: {exc.strerror}") from None
-    return Built(ap, [UdpLink(u) for u in urls], speedup, tlog, store)
+    return Built(aps, [UdpLink(u) for u in urls], speedup, tlog, stores, owners)
 
 
 async def serve(built: Built, duration_s: float | None = None, ws: tuple[str, int] | None = None,
@@ -207,9 +257,10 @@ async def serve(built: Built, duration_s: float | None = None, ws: tuple[str, in
             if tlog.fault or tlog.lost_records:
                 print(f"mavhexa: {tlog.fault or 'log'}: {tlog.lost_records} records lost, "
                       f"{tlog.pending_bytes} bytes not written", file=sys.stderr)
-        if built.store is not None and not built.store.close():
-            print(f"mavhexa: the newest parameters could not be saved: {built.store.fault}",
-                  file=sys.stderr)
+        for store in built.stores:
+            if store is not None and not store.close():
+                print(f"mavhexa: the newest parameters could not be saved: {store.fault}",
+                      file=sys.stderr)
 
     def startup_error(what: str, exc: Exception) -> int:
         reason = getattr(exc, "strerror", None) or str(exc)
@@ -228,7 +279,8 @@ async def serve(built: Built, duration_s: float | None = None, ws: tuple[str, in
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    runtime = Runtime(ap, links, ap.tree.config.sim.rate_hz, speedup, tlog, store=built.store)
+    runtime = Runtime(built.aps, links, ap.tree.config.sim.rate_hz, speedup, tlog,
+                      store=built.stores, owners=built.owners)
     dashboard = None
     if ws is not None:
         from mavhexa.shell.dashboard import Dashboard  # only when asked for: it imports websockets
@@ -243,7 +295,8 @@ async def serve(built: Built, duration_s: float | None = None, ws: tuple[str, in
     signing = ""
     if ap.signing.active:
         signing = ", signed (strict)" if not ap.signing.unsigned_read_only else ", signed"
-    print(f"mavhexa {__version__}: sysid {ap.sysid}, {ap.tree.config.sim.rate_hz:g} Hz, speed-up {pace}"
+    ids = f"sysid {ap.sysid}" if len(built.aps) == 1 else f"{len(built.aps)} vehicles, sysid {ap.sysid}..{built.aps[-1].sysid}"
+    print(f"mavhexa {__version__}: {ids}, {ap.tree.config.sim.rate_hz:g} Hz, speed-up {pace}"
           f"{signing}, links {names}", file=sys.stderr, flush=True)
     if dashboard is not None:
         print(f"mavhexa: dashboard {dashboard.url}", file=sys.stderr, flush=True)

@@ -35,13 +35,14 @@ import math
 import sys
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.fleet import Fleet
 from mavhexa.core.link.codec import CodecStats, PeerCodec
 from mavhexa.core.link.session import PeerSession
 from mavhexa.core.link.signing import timestamp_from_unix, unsigned_frame
@@ -92,21 +93,37 @@ class RuntimeStats:
 
 
 class Runtime:
-    """Runs an Autopilot against UDP links until ``stop`` is set (or ``duration_s`` simulated)."""
+    """Runs an Autopilot (or a swarm of them, stepped as one :class:`Fleet`) against UDP links
+    until ``stop`` is set (or ``duration_s`` simulated).
 
-    def __init__(self, autopilot: Autopilot, links: list[UdpLink], rate_hz: float,
-                 speedup: float = 1.0, tlog: TlogWriter | None = None,
+    ``owners[i]`` says which vehicles (indices into ``autopilots``) link i serves; None, the
+    default, is all of them: a datagram is given to each, and each answers for itself (a message
+    for another system id is not its own). ``stores[k]`` saves vehicle k's parameters.
+    """
+
+    def __init__(self, autopilots: Autopilot | Sequence[Autopilot], links: list[UdpLink],
+                 rate_hz: float, speedup: float = 1.0, tlog: TlogWriter | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 epoch: Callable[[], float] = time.time, store: ParamStore | None = None) -> None:
+                 epoch: Callable[[], float] = time.time,
+                 store: ParamStore | Sequence[ParamStore | None] | None = None,
+                 owners: Sequence[Sequence[int] | None] | None = None) -> None:
         if not rate_hz > 0 or not speedup > 0:
             raise ValueError("rate_hz and speedup must be > 0")
-        self.ap, self.links, self.tlog, self.store = autopilot, links, tlog, store
+        aps = [autopilots] if isinstance(autopilots, Autopilot) else list(autopilots)
+        stores = list(store) if isinstance(store, (list, tuple)) else [store] + [None] * (len(aps) - 1)
+        self.aps, self.stores = aps, stores
+        self.ap, self.links, self.tlog, self.store = aps[0], links, tlog, stores[0]
+        everyone = tuple(range(len(aps)))
+        self.owners = [everyone if o is None else tuple(o)
+                       for o in (owners if owners is not None else [None] * len(links))]
         self.dt_s = 1.0 / rate_hz
         self.speedup = speedup
         self._clock, self._epoch = clock, epoch
         self._epoch_us = int(epoch() * 1e6)
-        self.session = PeerSession(autopilot, log=self._log if tlog is not None else None)
-        self._log_codec = PeerCodec(autopilot.sysid, autopilot.compid, on_fault=autopilot.fault)
+        self.sessions = [PeerSession(ap, log=None if tlog is None else self._logger(ap))
+                         for ap in aps]
+        self.session = self.sessions[0]
+        self.fleet = Fleet(aps) if len(aps) > 1 else None
         self.stats = RuntimeStats()
         self._next_link = 0
         self.paused = False
@@ -122,13 +139,15 @@ class Runtime:
         loop = asyncio.get_running_loop()
         for i, link in enumerate(self.links):
             if link.fixed is not None:
-                self.session.connect((i, link.fixed), trusted=link.trusts(link.fixed), link_id=i)
+                for k in self.owners[i]:
+                    self.sessions[k].connect((i, link.fixed), trusted=link.trusts(link.fixed),
+                                             link_id=i)
             link.on_datagram = lambda: self._wake(loop)
         period = self.dt_s / self.speedup if math.isfinite(self.speedup) else 0.0
         clock, stats = self._clock, self.stats
         start = t0 = clock()
         rtf_wall, rtf_sim = start, self.ap.time_s
-        self.ap.signing.advance_clock(timestamp_from_unix(self._epoch()))
+        self._advance_signing_clocks()
         n = 0
         end_tick = math.inf if duration_s is None else round(duration_s / self.dt_s)
         try:
@@ -137,7 +156,7 @@ class Runtime:
                 if now - rtf_wall >= RTF_WINDOW_S:
                     stats.rtf = max(self.ap.time_s - rtf_sim, 0.0) / (now - rtf_wall)
                     rtf_wall, rtf_sim = now, self.ap.time_s
-                    self.ap.signing.advance_clock(timestamp_from_unix(self._epoch()))
+                    self._advance_signing_clocks()
                     self._read_kernel_drops()
                 if self.paused:  # answer messages, do not tick; resume without a catch-up
                     self._pump()
@@ -184,11 +203,21 @@ class Runtime:
             for link in self.links:
                 link.on_datagram = None
 
+    def _advance_signing_clocks(self) -> None:
+        stamp = timestamp_from_unix(self._epoch())
+        for ap in self.aps:
+            ap.signing.advance_clock(stamp)
+
     def _tick(self) -> None:
-        """One tick of the autopilot, and what it sends. An exception here (the flight core
-        itself failed) is a fault like any other: counted and reported, the loop goes on."""
+        """One tick of the autopilot (every vehicle of a swarm in one step of the flight core),
+        and what it sends. An exception here (the flight core itself failed) is a fault like any
+        other: counted and reported, the loop goes on."""
         try:
-            self.session.tick(self.dt_s)
+            if self.fleet is None:
+                self.session.tick(self.dt_s)
+            else:
+                for session, out in zip(self.sessions, self.fleet.tick(self.dt_s)):
+                    session.ticked(self.dt_s, out)
         except Exception as exc:  # noqa: BLE001 - the loop must not stop
             self.ap.fault("in the flight core", exc)
         self._transmit()
@@ -207,21 +236,22 @@ class Runtime:
     def _end_batch(self) -> None:
         """After a batch: the tlog reaches the file (so a kill -9 loses at most this batch),
         and datagrams the inboxes shed are told to the autopilot."""
-        ap = self.ap
         if self.tlog is not None:
             self.tlog.flush()
-            ap.storage_fault("log", self.tlog.fault)
-        if self.store is not None:
-            ap.storage_fault("parameters", self.store.fault)
         shed = sum(link.rx_dropped for link in self.links) + sum(self._kernel_drops)
-        if shed > self._shed_seen:
-            ap.rejected("shed", shed - self._shed_seen)
-            self._shed_seen = shed
-        if ap.fault_traces:  # a new kind of fault: its traceback once, for a bug report
-            for trace in ap.fault_traces:
-                print(f"mavhexa: internal error (the vehicle goes on):\n{trace}", file=sys.stderr,
-                      end="", flush=True)
-            ap.fault_traces.clear()
+        for ap, store in zip(self.aps, self.stores):
+            if self.tlog is not None:
+                ap.storage_fault("log", self.tlog.fault)
+            if store is not None:
+                ap.storage_fault("parameters", store.fault)
+            if shed > self._shed_seen:
+                ap.rejected("shed", shed - self._shed_seen)
+            if ap.fault_traces:  # a new kind of fault: its traceback once, for a bug report
+                for trace in ap.fault_traces:
+                    print(f"mavhexa: internal error (vehicle {ap.sysid} goes on):\n{trace}",
+                          file=sys.stderr, end="", flush=True)
+                ap.fault_traces.clear()
+        self._shed_seen = max(self._shed_seen, shed)
 
     def _read_kernel_drops(self) -> None:
         """What the kernel shed on each link since start (once per RTF window: it reads /proc)."""
@@ -263,38 +293,47 @@ class Runtime:
         return budget == 0 and any(link.inbox for link in links)
 
     def _datagram(self, i: int, link: UdpLink, data: bytes, addr: tuple[str, int]) -> None:
-        """Decode one datagram and handle its frames. A sender becomes a peer on its first
-        valid frame (with a signing key: its first signed frame, unless the link is trusted)
-        if the link has room (:meth:`UdpLink.admit`); until then it gets nothing."""
+        """Decode one datagram and handle its frames, in each vehicle the link serves. A sender
+        becomes a peer on its first valid frame (with a signing key: its first signed frame,
+        unless the link is trusted) if the link has room (:meth:`UdpLink.admit`); until then it
+        gets nothing."""
         self.stats.datagrams += 1
-        peer, session = (i, addr), self.session
-        if peer in session:
-            if session.receive_data(peer, data):
-                link.heard(addr, self._clock())
-            return
-        trusted = link.trusts(addr)
-        msgs = session.receive_stranger(data, trusted)
-        if not msgs:
-            return
-        admitted, evicted = link.admit(addr, self._clock())
-        if evicted is not None:
-            session.disconnect((i, evicted))
-        if not admitted:
-            self.ap.rejected("peer_limit", len(msgs))
-            return
-        session.admit(peer, msgs, trusted, link_id=i)
+        peer = (i, addr)
+        for k in self.owners[i]:
+            session = self.sessions[k]
+            if peer in session:
+                if session.receive_data(peer, data):
+                    link.heard(addr, self._clock())
+                continue
+            trusted = link.trusts(addr)
+            msgs = session.receive_stranger(data, trusted)
+            if not msgs:
+                continue
+            admitted, evicted = link.admit(addr, self._clock())
+            if evicted is not None:
+                for j in self.owners[i]:
+                    self.sessions[j].disconnect((i, evicted))
+            if not admitted:
+                session.ap.rejected("peer_limit", len(msgs))
+                continue
+            session.admit(peer, msgs, trusted, link_id=i)
 
     def _transmit(self) -> None:
-        """Hand every frame the session encoded to the link of its peer."""
-        for (link_index, addr), frame in self.session.all_data_to_send():
-            self.links[link_index].send(frame, addr)
+        """Hand every frame the sessions encoded to the link of its peer."""
+        for session in self.sessions:
+            for (link_index, addr), frame in session.all_data_to_send():
+                self.links[link_index].send(frame, addr)
 
-    def _log(self, msg: Any, incoming: bool) -> None:
-        """The tlog record of one message: as received (signature stripped), or as we send it
-        (unsigned, our own sequence)."""
-        frame = unsigned_frame(msg) if incoming else self._log_codec.encode(msg)
-        if frame is not None:
-            self.tlog.write(self._stamp_us(), frame)
+    def _logger(self, ap: Autopilot) -> Callable[[Any, bool], None]:
+        """The tlog hook of one vehicle: a message as received (signature stripped), or as the
+        vehicle sends it (unsigned, its own system id and sequence)."""
+        codec = PeerCodec(ap.sysid, ap.compid, on_fault=ap.fault)
+
+        def log(msg: Any, incoming: bool) -> None:
+            frame = unsigned_frame(msg) if incoming else codec.encode(msg)
+            if frame is not None:
+                self.tlog.write(self._stamp_us(), frame)
+        return log
 
     def _stamp_us(self) -> int:
         """tlog time: the wall clock at the start plus the simulation time run (a reset or a
@@ -302,7 +341,7 @@ class Runtime:
         return self._epoch_us + int(self.session.ticked_s * 1e6)
 
     def codec_stats(self) -> list[CodecStats]:
-        return self.session.codec_stats()
+        return [s for session in self.sessions for s in session.codec_stats()]
 
 
 class SimControl:
