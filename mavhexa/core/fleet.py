@@ -16,11 +16,22 @@ vehicles' own buffers. Vehicle k of a fleet flies exactly as its autopilot ticke
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 from mavhexa.core.autopilot.autopilot import Autopilot
 from mavhexa.core.batch import Batch
+from mavhexa.core.frames import geodetic_from_ned
+
+
+def grid_homes(home: Sequence[float], count: int, spacing_m: float) -> list[tuple[float, ...]]:
+    """``count`` homes (lat, lon deg, alt m AMSL, heading deg) on a square grid ``spacing_m``
+    apart, rows to the north and columns to the east of ``home`` (its heading for all)."""
+    side = math.ceil(math.sqrt(count))
+    heading = home[3] if len(home) > 3 else 0.0
+    return [(*geodetic_from_ned((spacing_m * (i // side), spacing_m * (i % side), 0.0),
+                                tuple(home[:3])), heading) for i in range(count)]
 
 
 class Fleet:

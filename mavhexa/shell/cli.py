@@ -20,7 +20,7 @@ from mavhexa import __version__
 from mavhexa.core.autopilot.autopilot import DEFAULT_HOME, Autopilot
 from mavhexa.core.autopilot.params import ParamRegistry, Tree
 from mavhexa.core.autopilot.params.doc import markdown_table
-from mavhexa.core.frames import geodetic_from_ned
+from mavhexa.core.fleet import grid_homes
 from mavhexa.core.link.signing import KEY_LEN, SigningKeyError, parse_key
 from mavhexa.core.params import ConfigError
 from mavhexa.shell.configfile import load_tree
@@ -152,9 +152,7 @@ def swarm_homes(args: argparse.Namespace, home: tuple[float, ...]) -> list[tuple
         return [parse_home(line) for line in lines]
     if not (math.isfinite(args.spacing) and 0.0 <= args.spacing <= 1000.0):
         raise UsageError("--spacing must be 0..1000 m")
-    side = math.ceil(math.sqrt(args.count))
-    return [(*geodetic_from_ned((args.spacing * (i // side), args.spacing * (i % side), 0.0),
-                                home[:3]), home[3]) for i in range(args.count)]
+    return grid_homes(home, args.count, args.spacing)
 
 
 def load_signing_key(path: str) -> bytes:

@@ -5,9 +5,9 @@ test suite the fixtures ``mavhexa_vehicle`` (a real vehicle process on free UDP 
 ``mavhexa_sim`` (the same vehicle in-process, in lockstep, no sockets). See docs/testing.md.
 """
 
-from mavhexa.testing.lockstep import LockstepSim
+from mavhexa.testing.lockstep import LockstepSim, LockstepSwarm
 from mavhexa.testing.process import VehicleProcess
 from mavhexa.testing.waits import altitude_within, assert_holds, vehicle_time_s, wait_message
 
-__all__ = ["LockstepSim", "VehicleProcess", "assert_holds", "altitude_within", "vehicle_time_s",
+__all__ = ["LockstepSim", "LockstepSwarm", "VehicleProcess", "assert_holds", "altitude_within", "vehicle_time_s",
            "wait_message"]

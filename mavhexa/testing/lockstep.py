@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.core.autopilot.autopilot import DEFAULT_HOME, Autopilot
 from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.core.fleet import Fleet, grid_homes
 from mavhexa.core.link.session import PeerSession
 from mavhexa.core.params import Config
 
@@ -69,6 +70,7 @@ class LockstepSim:
         self.inbox: deque[Any] = deque(maxlen=keep)
         self._tlog = open(tlog, "wb") if tlog is not None else None  # stamped in simulation time
         self._session.connect(PEER, trusted=trusted)
+        self._swarm: LockstepSwarm | None = None  # one of a swarm: a step steps them all
 
     @property
     def time_s(self) -> float:
@@ -95,7 +97,10 @@ class LockstepSim:
         self.deliver(bytes(msg.pack(self.mav)))
 
     def step(self) -> None:
-        """One control tick."""
+        """One control tick (of the whole swarm, for one of a :class:`LockstepSwarm`)."""
+        if self._swarm is not None:
+            self._swarm.step()
+            return
         self._session.tick(self.dt_s)
         self._receive()
 
@@ -137,3 +142,51 @@ class LockstepSim:
                 self._tlog.write(struct.pack(">Q", int(self.time_s * 1e6)) + frame)
             for m in self._rx.parse_buffer(frame) or []:
                 self.inbox.append(m)
+
+
+class LockstepSwarm:
+    """``count`` vehicles in-process and in lockstep, their flight cores stepped together (one
+    :class:`~mavhexa.core.fleet.Fleet` call a tick), as ``mavhexa --count`` runs them.
+
+    ``swarm[k]`` is vehicle k, a :class:`LockstepSim` (system id ``sysid + k``, seed
+    ``seed + k``, homes on a grid ``spacing_m`` apart); stepping any of them (``advance``,
+    ``recv_match``) steps the whole swarm, so every vehicle sees the same time::
+
+        swarm = LockstepSwarm(3)
+        swarm[1].mav.command_long_send(2, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, ...)
+        ack = swarm[1].recv_match(type="COMMAND_ACK", blocking=True, timeout=2.0)
+    """
+
+    def __init__(self, count: int, config: dict | None = None,
+                 params: dict[str, float] | None = None, seed: int = 0, sysid: int = 1,
+                 home: tuple[float, ...] = DEFAULT_HOME, spacing_m: float = 5.0) -> None:
+        if not 1 <= count <= 255 - sysid + 1:
+            raise ValueError("count: 1 up to the system ids left from sysid to 255")
+        homes = grid_homes(home, count, spacing_m)
+        self.sims = [LockstepSim(config, params, seed + k, homes[k], sysid + k) for k in range(count)]
+        self.fleet = Fleet([s.autopilot for s in self.sims])
+        self.dt_s = self.sims[0].dt_s
+        for sim in self.sims:
+            sim._swarm = self
+
+    def __len__(self) -> int:
+        return len(self.sims)
+
+    def __getitem__(self, k: int) -> LockstepSim:
+        return self.sims[k]
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time (s), the same for every vehicle."""
+        return self.sims[0].time_s
+
+    def step(self) -> None:
+        """One control tick of every vehicle."""
+        for sim, out in zip(self.sims, self.fleet.tick(self.dt_s)):
+            sim._session.ticked(self.dt_s, out)
+            sim._receive()
+
+    def advance(self, seconds: float) -> None:
+        """Step whole ticks for ``seconds`` of simulation time."""
+        for _ in range(max(0, int(round(seconds / self.dt_s)))):
+            self.step()

@@ -12,6 +12,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,16 +31,19 @@ class VehicleProcess:
 
     ``speedup``: times real time (or "max"); ``params``: MAVLink parameter values, written to
     a ``--params`` file; ``config``: a TOML file; ``seed``: the environment's seed; ``workdir``:
-    where the parameter file, the tlog and the vehicle's stderr go.
+    where the parameter file, the tlog and the vehicle's stderr go; ``count``: a swarm of that
+    many vehicles (``--count``, system ids 1..count) on the same two links, started once every
+    one of them has sent its heartbeat.
     """
 
     def __init__(self, workdir: str | os.PathLike, speedup: float | str = 10, seed: int = 0,
                  params: dict[str, float] | None = None, config: str | os.PathLike | None = None,
-                 extra_args: tuple[str, ...] = ()) -> None:
+                 extra_args: tuple[str, ...] = (), count: int = 1) -> None:
         self.workdir = Path(workdir)
         self.workdir.mkdir(parents=True, exist_ok=True)
         self.speedup, self.seed, self.params, self.config = speedup, seed, params or {}, config
         self.extra_args = extra_args
+        self.count = count
         self.proc: subprocess.Popen | None = None
         self.conn: Any = None
         self.log_path = self.workdir / "vehicle.stderr"
@@ -62,19 +66,32 @@ class VehicleProcess:
         args = [sys.executable, "-m", "mavhexa", "--link", f"udpout:127.0.0.1:{gcs_port}",
                 "--link", f"udpin:127.0.0.1:{self.api_port}", "--speedup", str(self.speedup),
                 "--seed", str(self.seed), "--no-ws", "--log", str(self.tlog_path), *self.extra_args]
-        if self.params:
-            path = self.workdir / "vehicle.parm"
-            path.write_text("".join(f"{k} {v!r}\n" for k, v in self.params.items()))
-            args += ["--params", str(path)]
+        if self.params:  # one file per vehicle of a swarm, the same values
+            text = "".join(f"{k} {v!r}\n" for k, v in self.params.items())
+            name = "vehicle-{sysid}.parm" if self.count > 1 else "vehicle.parm"
+            for sysid in range(1, self.count + 1):
+                (self.workdir / name.replace("{sysid}", str(sysid))).write_text(text)
+            args += ["--params", str(self.workdir / name)]
         if self.config:
             args += ["--config", str(self.config)]
+        if self.count > 1:
+            args += ["--count", str(self.count)]
         self._stderr = open(self.log_path, "wb")
         self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=self._stderr,
                                      stderr=subprocess.STDOUT)
-        if self.conn.wait_heartbeat(timeout=heartbeat_timeout_s) is None:
+        heard: set[int] = set()
+        deadline = time.monotonic() + heartbeat_timeout_s
+        while len(heard) < self.count and time.monotonic() < deadline:
+            hb = self.conn.recv_match(type="HEARTBEAT", blocking=True,
+                                      timeout=max(0.0, deadline - time.monotonic()))
+            if hb is not None:
+                heard.add(hb.get_srcSystem())
+        if len(heard) < self.count:
             self.stop()
-            raise RuntimeError(f"the vehicle sent no heartbeat within {heartbeat_timeout_s:g} s; "
-                               f"its output: {self.log_path.read_text(errors='replace')[-2000:]}")
+            raise RuntimeError(f"{self.count - len(heard)} of {self.count} vehicles sent no "
+                               f"heartbeat within {heartbeat_timeout_s:g} s; their output: "
+                               f"{self.log_path.read_text(errors='replace')[-2000:]}")
+        self.conn.target_system = min(heard)
         return self
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
