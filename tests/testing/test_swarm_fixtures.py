@@ -46,3 +46,39 @@ def test_the_swarm_process_fixture_hears_every_vehicle(mavhexa_swarm):
         if heard == {1, 2}:
             break
     assert heard == {1, 2}
+
+
+@pytest.mark.mavhexa(count=5)
+def test_five_vehicles_fly_their_own_missions_at_once(mavhexa_swarm_sim):
+    """Each vehicle of the swarm gets its own plan (take off, a waypoint of its own, land there)
+    through the mission protocol; all five fly together and each ends where its plan says."""
+    from ground_tools.common import command, set_mode
+    from ground_tools.mission import upload
+    from ground_tools.missionfile import Mission, item_int
+    from mavhexa.core.frames import geodetic_from_ned
+
+    swarm = mavhexa_swarm_sim
+    rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    goals = [(6.0 + 2.0 * k, -3.0 * k, 4.0 + k) for k in range(5)]  # north, east m of home; alt m
+    for sim, (north, east, alt) in zip(swarm.sims, goals):
+        home = sim.autopilot.home
+        lat, lon, _ = geodetic_from_ned((north, east, -alt), home)
+        items = (item_int(1, rel, M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, None), 0, 0, alt),
+                 item_int(2, rel, M.MAV_CMD_NAV_WAYPOINT, (0, 0, 0, None), lat, lon, alt),
+                 item_int(3, rel, M.MAV_CMD_NAV_LAND, (0, 0, 0, None), lat, lon, 0))
+        assert upload(sim, Mission(home, items)) == 4
+    for sim in swarm.sims:
+        set_mode(sim, "GUIDED")
+        assert command(sim, M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        set_mode(sim, "AUTO")
+        assert command(sim, M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
+    swarm.advance(5.0)
+    assert all(s.autopilot.modes.armed for s in swarm.sims)  # all flying at once
+    for _ in range(60):
+        if not any(s.autopilot.modes.armed for s in swarm.sims):
+            break
+        swarm.advance(2.0)
+    for sim, (north, east, _) in zip(swarm.sims, goals):
+        assert not sim.autopilot.modes.armed, sim.target_system
+        n, e, d = sim.autopilot.position_ned_m()  # from its origin, its own home
+        assert abs(n - north) < 1.0 and abs(e - east) < 1.0 and abs(d) < 0.3, (sim.target_system, n, e)
