@@ -32,10 +32,16 @@ import numpy as np
 
 from mavhexa.core.flight import jit, stats
 from mavhexa.core.flight import layout as L
-from mavhexa.core.flight.tick import run_batch, run_ticks
+from mavhexa.core.flight.tick import run_batch, run_rows, run_ticks
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.params import Config
 from mavhexa.core.vehicle import Vehicle
+
+
+#: vehicle-steps in one call below which a batch steps on the calling thread alone: waking
+#: numba's other threads costs about 0.1-0.5 ms (more when they have gone to sleep between
+#: the paced ticks of a swarm), some 1000 vehicle-steps of work
+PARALLEL_MIN_STEPS = 2000
 
 
 class FlightStats(NamedTuple):
@@ -225,5 +231,6 @@ class Batch:
         if len(self) == 1:  # no parallel loop: its second thread would only wait
             run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0], self.envs[0].rng, self.dt_s,
                       bool(self.armed[0]), int(todo[0]))
-        else:
-            run_batch(self.st, self.c, self.es, self.ec, self._rngs, self.dt_s, self.armed, todo)
+        else:  # across the cores only when there is enough to share
+            run = run_batch if todo.sum() >= PARALLEL_MIN_STEPS else run_rows
+            run(self.st, self.c, self.es, self.ec, self._rngs, self.dt_s, self.armed, todo)

@@ -43,6 +43,7 @@ class Fleet:
         self.autopilots = list(autopilots)
         self.batch = Batch.of([ap.vehicle for ap in self.autopilots],
                               [ap.env for ap in self.autopilots])
+        self.batch.step(0)  # loads the compiled step now (0.3-0.5 s), not at the first tick
 
     def __len__(self) -> int:
         return len(self.autopilots)

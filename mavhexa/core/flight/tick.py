@@ -125,6 +125,14 @@ def run_ticks(st, c, es, ec, rng, dt, armed, ticks):
             refill(es, rng)
 
 
+@standalone_kernel
+def run_rows(st, c, es, ec, rngs, dt, armed, ticks):
+    """As :func:`run_batch`, one vehicle after another on the calling thread: for a small batch
+    (a swarm's one tick), where waking the other cores would cost more than they give."""
+    for k in range(st.shape[0]):
+        run_ticks(st[k], c[k], es[k], ec[k], rngs[k], dt, armed[k] != 0.0, ticks[k])
+
+
 @parallel_kernel
 def run_batch(st, c, es, ec, rngs, dt, armed, ticks):
     """Step each vehicle k (row k of st, c, es, ec; its generator ``rngs[k]``) by ``ticks[k]``
