@@ -8,6 +8,10 @@ sender task and a one-frame slot: a frame not yet sent when the next one is due 
 replaced (counted as dropped), so a slow client costs one frame of memory plus the
 websocket's bounded write buffer, and never slows the loop or the other clients.
 
+With several vehicles each client watches one (the first, until it sends ``select``): a
+frame is built once per due time for each vehicle watched, and a ``fleet`` message of every
+vehicle's position goes to every client at most FLEET_RATE_HZ, in a one-message slot too.
+
 Connections are counted from the TCP accept on, before any HTTP is read: beyond
 MAX_CONNECTIONS (HTTP requests, handshakes and websockets together) a new one is closed
 as soon as it is accepted, and one that has not sent its request and had its answer within
@@ -55,20 +59,23 @@ OPEN_TIMEOUT_S = 5.0         # s from accept to a request read and answered (pag
 CLOSE_TIMEOUT_S = 1.0        # a client that does not answer the closing handshake is cut off
 STATUS_EVERY_S = 0.5         # wall time without frames after which a status message goes out
 ERROR_LOG_EVERY_S = 60.0     # an internal error's repeats are logged at most this often (s)
+FLEET_RATE_HZ = 5.0          # fleet positions per second of simulation time (several vehicles)
 TIME_SLACK = 1e-7            # fraction of a frame period: tick-sum rounding still counts as due
 PAGE_CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
             "connect-src 'self'; frame-ancestors 'none'")
 
 
 class _Client:
-    """One websocket client: a latest-frame slot, a bounded event queue, a sender task."""
+    """One websocket client: the vehicle it watches, latest-frame and latest-fleet slots, a
+    bounded event queue, a sender task."""
 
-    __slots__ = ("ws", "frame", "events", "wake", "frames_sent", "frames_dropped",
-                 "events_dropped")
+    __slots__ = ("ws", "sysid", "sim", "frame", "fleet", "events", "wake", "frames_sent",
+                 "frames_dropped", "events_dropped")
 
-    def __init__(self, ws: ServerConnection) -> None:
-        self.ws = ws
+    def __init__(self, ws: ServerConnection, sysid: int, sim: Simulator) -> None:
+        self.ws, self.sysid, self.sim = ws, sysid, sim
         self.frame: str | None = None
+        self.fleet: str | None = None
         self.events: deque[str] = deque(maxlen=EVENT_QUEUE)
         self.wake = asyncio.Event()
         self.frames_sent = self.frames_dropped = self.events_dropped = 0
@@ -79,6 +86,15 @@ class _Client:
             self.frames_dropped += 1
         self.frame = data
         self.wake.set()
+
+    def offer_fleet(self, data: str) -> None:
+        """Put ``data`` in the fleet slot, replacing an unsent one."""
+        self.fleet = data
+        self.wake.set()
+
+    def select(self, sysid: int, sim: Simulator) -> None:
+        """Watch vehicle ``sysid`` (whose view is ``sim``) from the next frame on."""
+        self.sysid, self.sim = sysid, sim
 
     def offer_event(self, data: str) -> None:
         """Queue a reply or event; the oldest goes if the queue is full."""
@@ -95,6 +111,9 @@ class _Client:
             self.wake.clear()
             while events:
                 await ws.send(events.popleft())
+            fleet, self.fleet = self.fleet, None
+            if fleet is not None:
+                await ws.send(fleet)
             data, self.frame = self.frame, None
             if data is not None:
                 await ws.send(data)
@@ -195,6 +214,8 @@ class Dashboard:
         self._due_s = -math.inf  # simulation time the next frame is due
         self._next_frame_s = -math.inf  # the same, less TIME_SLACK: what publish() compares
         self._last_frame_s = -math.inf  # simulation time of the last frame (to see resets)
+        self._fleet_due_s = -math.inf  # simulation time the next fleet message is due
+        self._sysids: list[int] = []  # the vehicles (from start())
         self.frames_built = 0
         self._clients: list[_Client] = []
         self._connections: set[ServerConnection] = set()  # TCP connections, websockets or not
@@ -228,7 +249,9 @@ class Dashboard:
                                                                        self._connections))
         self.port = self._server.sockets[0].getsockname()[1]
         if not self._listening:
-            self.sim.add_param_listener(self._on_param)
+            self._sysids = list(self.sim.vehicles())
+            for sysid in self._sysids:
+                self.sim.view(sysid).add_param_listener(functools.partial(self._on_param, sysid))
             self._listening = True
         self._status_task = asyncio.create_task(self._status_forever())
 
@@ -276,10 +299,27 @@ class Dashboard:
         if not self._clients:
             return
         self.frames_built += 1
-        data = messages.encode(messages.build_frame(self.sim.signals(), self.sim.status(),
-                                                self.frames_built, 1.0 / period))
+        built: dict[int, str] = {}  # sysid -> this due time's frame
         for client in self._clients:
+            data = built.get(client.sysid)
+            if data is None:
+                view = client.sim
+                data = built[client.sysid] = messages.encode(messages.build_frame(
+                    view.signals(), view.status(), self.frames_built, 1.0 / period))
             client.offer_frame(data)
+        if len(self._sysids) > 1:
+            self._fleet_due(now_s)
+
+    def _fleet_due(self, now_s: float) -> None:
+        """A fleet message if one is due (phase-locked, as the frames; at once after time went
+        back or jumped ahead)."""
+        period, due = 1.0 / FLEET_RATE_HZ, self._fleet_due_s
+        if due - period <= now_s < due - TIME_SLACK * period:
+            return
+        self._fleet_due_s = due + period if due - period <= now_s < due + period else now_s + period
+        data = messages.encode(messages.fleet_message(now_s, self._sysids, self.sim.positions_ned_m()))
+        for client in self._clients:
+            client.offer_fleet(data)
 
     def set_rate(self, rate_hz: float) -> None:
         """Frames per second of simulation time, from the next frame on."""
@@ -303,22 +343,27 @@ class Dashboard:
 
     # ------------------------------------------------------------------ events
 
-    def _broadcast(self, message: dict) -> None:
-        data = messages.encode(message)
-        for client in self._clients:
-            client.offer_event(data)
-
-    def _on_param(self, name: str, value: float) -> None:
+    def _on_param(self, sysid: int, name: str, value: float) -> None:
+        """A parameter of vehicle ``sysid`` changed: the clients watching it hear of it."""
         if self._server is not None:
-            self._broadcast(messages.param_message(name, float(value)))
+            data = messages.encode(messages.param_message(name, float(value)))
+            for client in self._clients:
+                if client.sysid == sysid:
+                    client.offer_event(data)
 
     async def _status_forever(self) -> None:
-        """While no frames flow (paused, stopped clock), send the status every STATUS_EVERY_S."""
+        """While no frames flow (paused, stopped clock), send the status every STATUS_EVERY_S
+        (each client its vehicle's)."""
         while True:
             await asyncio.sleep(STATUS_EVERY_S)
             if self._clients and self.frames_built == self._frames_at_status:
                 try:
-                    self._broadcast(messages.status_message(self.sim.status()))
+                    sent: dict[int, str] = {}
+                    for client in self._clients:
+                        if client.sysid not in sent:
+                            sent[client.sysid] = messages.encode(
+                                messages.status_message(client.sim.status()))
+                        client.offer_event(sent[client.sysid])
                 except Exception as exc:  # a broken status() must not end the heartbeat
                     self._errors.error("dashboard: sim.status() failed", exc)
             self._frames_at_status = self.frames_built
@@ -347,14 +392,14 @@ class Dashboard:
         if len(self._clients) >= MAX_CLIENTS:  # handshakes that raced past the 503
             await ws.close(1013, "too many dashboard clients")
             return
-        client = _Client(ws)
+        client = _Client(ws, self._sysids[0], self.sim)
         client.offer_event(messages.encode(messages.hello_message(
             self.rate_hz, controls.MAX_MESSAGE_BYTES, self.sim.rotor_count())))
         self._clients.append(client)
         sender = asyncio.create_task(client.send_forever())
         try:
             async for message in ws:
-                client.offer_event(messages.encode(self._reply(message)))
+                client.offer_event(messages.encode(self._reply(client, message)))
         except ConnectionClosed:
             pass
         finally:
@@ -362,9 +407,10 @@ class Dashboard:
             sender.cancel()
             await asyncio.gather(sender, return_exceptions=True)
 
-    def _reply(self, message: str | bytes) -> dict:
+    def _reply(self, client: _Client, message: str | bytes) -> dict:
         try:
-            return controls.handle_text(message, self.sim, self._set_rate_everywhere)
+            return controls.handle_text(message, client.sim, self._set_rate_everywhere,
+                                        client.select)
         except Exception as exc:  # a simulator bug must not end the connection
             self._errors.error("dashboard: control message failed", exc)
             return controls.error_message(f"internal error: {type(exc).__name__}: {exc}")

@@ -43,6 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.core.autopilot.autopilot import Autopilot
 from mavhexa.core.fleet import Fleet
+from mavhexa.core.frames import ned_from_geodetic
 from mavhexa.core.link.codec import CodecStats, PeerCodec
 from mavhexa.core.link.session import PeerSession
 from mavhexa.core.link.signing import timestamp_from_unix, unsigned_frame
@@ -345,21 +346,25 @@ class Runtime:
 
 
 class SimControl:
-    """The simulator as the dashboard sees it (``mavhexa.core.dashboard.SimControl``), over a Runtime.
+    """The simulator as the dashboard sees it (``mavhexa.core.dashboard.Simulator``), over a
+    Runtime: a view of its first vehicle, and through :meth:`view` of each of the others.
 
-    Parameter changes go through the autopilot's one registry: a GCS sees them as PARAM_VALUE
+    Parameter changes go through the vehicle's one registry: a GCS sees them as PARAM_VALUE
     and they are saved to ``--params`` like a PARAM_SET.
     """
 
     GCS_SEEN_S = 5.0  # wall seconds: a GCS heartbeat this recent counts as connected
 
-    def __init__(self, runtime: Runtime, clock: Callable[[], float] = time.monotonic) -> None:
-        self.runtime, self._clock = runtime, clock
+    def __init__(self, runtime: Runtime, clock: Callable[[], float] = time.monotonic,
+                 index: int = 0, views: dict[int, SimControl] | None = None) -> None:
+        self.runtime, self._clock, self._index = runtime, clock, index
         self._gcs_seen: tuple[float | None, float] = (None, -math.inf)
+        self._views = {} if views is None else views  # sysid -> view, shared by every view
+        self._views.setdefault(self.ap.sysid, self)
 
     @property
     def ap(self) -> Autopilot:
-        return self.runtime.ap
+        return self.runtime.aps[self._index]
 
     def signals(self):
         return self.ap.signals()
@@ -370,7 +375,7 @@ class SimControl:
         if ap.gcs_last_s != last:
             self._gcs_seen = (ap.gcs_last_s, self._clock())
         b = ap.battery.state
-        return {"mode": ap.modes.mode.name, "armed": ap.modes.armed,
+        return {"sysid": ap.sysid, "mode": ap.modes.mode.name, "armed": ap.modes.armed,
                 "landed": ap.modes.landed_state() == mavlink.MAV_LANDED_STATE_ON_GROUND,
                 "battery_v": b.voltage_v, "battery_pct": 100.0 * b.remaining,
                 "gcs_connected": ap.gcs_last_s is not None
@@ -409,3 +414,23 @@ class SimControl:
 
     def add_param_listener(self, callback: Callable[[str, float], None]) -> None:
         self.ap.param_listeners.append(callback)
+
+    def vehicles(self) -> list[int]:
+        return [ap.sysid for ap in self.runtime.aps]
+
+    def view(self, sysid: int) -> SimControl:
+        view = self._views.get(sysid)
+        if view is None:
+            sysids = self.vehicles()
+            if sysid not in sysids:
+                raise KeyError(sysid)
+            view = SimControl(self.runtime, self._clock, sysids.index(sysid), self._views)
+        return view
+
+    def positions_ned_m(self) -> list[tuple[float, float, float]]:
+        """Each vehicle's position, m, NED from the first vehicle's origin (each flies in its
+        own origin's tangent plane: through latitude, longitude and altitude)."""
+        aps = self.runtime.aps
+        common = aps[0].origin
+        return [ap.position_ned_m() if ap.origin == common
+                else ned_from_geodetic(*ap.geodetic(ap.position_ned_m()), common) for ap in aps]

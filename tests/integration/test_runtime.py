@@ -12,6 +12,7 @@ import looptime
 import pytest
 
 from mavhexa.core.autopilot.autopilot import Autopilot
+from mavhexa.core.frames import geodetic_from_ned
 from mavhexa.shell.runtime import Runtime, SimControl
 from mavhexa.shell.udp import LinkUrl, UdpLink
 from tests.autopilot.conftest import tree
@@ -134,3 +135,27 @@ def test_simcontrol_parameters_commands_and_status():
     assert status["mode"] == "STABILIZE" and status["armed"] is False and status["landed"] is True
     assert status["gcs_connected"] is False and 99 < status["battery_pct"] <= 100
     assert type(sim.signals().on_ground) is bool
+
+
+def test_simcontrol_views_every_vehicle_of_a_swarm():
+    origin = (47.397742, 8.545594, 488.0)
+    homes = [origin, geodetic_from_ned((0.0, 5.0, 0.0), origin), geodetic_from_ned((5.0, 0.0, -2.0), origin)]
+    aps = [Autopilot(tree(), home=home, sysid=10 + i) for i, home in enumerate(homes)]
+    link = UdpLink(LinkUrl("udpout", "127.0.0.1", 9))
+    rt = Runtime(aps, [link], 100.0, clock=time.monotonic)
+    sim = SimControl(rt)
+    assert sim.vehicles() == [10, 11, 12] and sim.view(10) is sim
+    second = sim.view(11)
+    assert second is sim.view(11) and second.ap is aps[1] and second.status()["sysid"] == 11
+    with pytest.raises(KeyError):
+        sim.view(13)
+    heard = []
+    second.add_param_listener(lambda name, value: heard.append((name, value)))
+    assert second.set_param("SIM_WIND_SPD", 4.0) is None and heard == [("SIM_WIND_SPD", 4.0)]
+    assert [s.get_param("SIM_WIND_SPD") for s in map(sim.view, sim.vehicles())] == [0.0, 4.0, 0.0]
+    assert second.command("fail_rotor", index=1) is None
+    assert [ap.vehicle.failed for ap in aps] == [frozenset(), {1}, frozenset()]
+    assert second.command("pause") is None and rt.paused and sim.status()["paused"]
+    expected = [(0.0, 0.0, 0.0), (0.0, 5.0, 0.0), (5.0, 0.0, -2.0)]  # on the ground, each at home
+    for got, want in zip(sim.positions_ned_m(), expected):
+        assert got == pytest.approx(want, abs=1e-6)

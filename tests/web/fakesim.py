@@ -2,7 +2,11 @@
 
 :class:`FakeSim` flies a :class:`mavhexa.core.vehicle.Vehicle` hovering at 10 m with a yaw step
 every 10 s, in a real :class:`mavhexa.core.model.environment.Environment`, and maps the nine
-``SIM_*`` parameters the page uses onto the environment parameters. :class:`SimThread`
+``SIM_*`` parameters the page uses onto the environment parameters. ``FakeSim(count=N)``
+flies N such vehicles (system ids 1..N, their origins ``spacing_m`` apart to the east,
+vehicle i hovering ``ALT_STEP_M`` * i higher than the first, so each plots differently);
+the FakeSim is the first one's view, and pause, resume and the tick count are the
+fleet's. :class:`SimThread`
 runs it, paced by a tiny asyncio loop at 400 Hz, with a :class:`~mavhexa.core.dashboard.Dashboard`
 on 127.0.0.1 port 0, in a thread of its own, so tests can drive it from outside (a
 websocket client, a browser) and measure its tick rate.
@@ -25,6 +29,7 @@ from mavhexa.shell.dashboard import Dashboard
 from tests.timing import TIMEOUT_FACTOR
 
 HOVER_NED_M = (0.0, 0.0, -10.0)
+ALT_STEP_M = 2.0               # vehicle i of a fake fleet hovers this much higher than i - 1
 YAW_STEP_RAD = math.radians(30.0)
 YAW_STEP_PERIOD_S = 20.0       # yaw 0 for the first half of each period, 30 deg for the second
 MAX_CATCH_UP_TICKS = 40        # behind by more than this: count an overrun and drop the time
@@ -40,20 +45,28 @@ PARAMS: dict[str, tuple[str, int | None, float]] = {
 }
 
 
-def hover_with_yaw_steps(t_s: float) -> Setpoint:
-    """Hover at 10 m; heading 0 then 30 deg, alternating every half YAW_STEP_PERIOD_S."""
+def hover_with_yaw_steps(t_s: float, hover_ned_m=HOVER_NED_M) -> Setpoint:
+    """Hover at ``hover_ned_m`` (10 m); heading 0 then 30 deg, alternating every half
+    YAW_STEP_PERIOD_S."""
     second_half = (t_s % YAW_STEP_PERIOD_S) >= YAW_STEP_PERIOD_S / 2
-    return Setpoint(HOVER_NED_M, YAW_STEP_RAD if second_half else 0.0)
+    return Setpoint(hover_ned_m, YAW_STEP_RAD if second_half else 0.0)
 
 
 class FakeSim:
-    """Simulator over a real vehicle; call :meth:`tick` to advance one physics step."""
+    """Simulator over real vehicles (one, or ``count``); :meth:`tick` advances one physics
+    step."""
 
-    def __init__(self, config: Config | None = None, seed: int = 0) -> None:
+    def __init__(self, config: Config | None = None, seed: int = 0, count: int = 1,
+                 spacing_m: float = 6.0, *, _lead: FakeSim | None = None, _index: int = 0) -> None:
         self.config = config or Config()
         self.rate_hz = self.config.sim.rate_hz
-        self.env = Environment(self.config.environment, np.random.default_rng(seed))
+        self.sysid = 1 + _index
+        self.origin_ned_m = (0.0, spacing_m * _index, 0.0)  # from the first vehicle's origin
+        self.hover_ned_m = (0.0, 0.0, HOVER_NED_M[2] - ALT_STEP_M * _index)
+        self.env = Environment(self.config.environment, np.random.default_rng(seed + _index))
         self.vehicle = self._new_vehicle()
+        self.lead = self if _lead is None else _lead  # the first vehicle: the fleet's state
+        self.fleet = [self] if _lead is None else _lead.fleet
         self.paused = False
         self.gcs_connected = False
         self.ticks = 0
@@ -61,15 +74,23 @@ class FakeSim:
         self.rtf = 0.0
         self.commands: list[tuple[str, dict]] = []
         self._listeners: list[Callable[[str, float], None]] = []
+        if _lead is None:
+            self.fleet += [FakeSim(config, seed, count, spacing_m, _lead=self, _index=i)
+                           for i in range(1, count)]
 
     def _new_vehicle(self) -> Vehicle:
-        return Vehicle(self.config, HOVER_NED_M, 0.0, hovering=True)
+        return Vehicle(self.config, self.hover_ned_m, 0.0, hovering=True)
+
+    @property
+    def time_s(self) -> float:
+        return self.vehicle.time_s
 
     def tick(self) -> None:
-        """One physics step of 1/rate_hz s."""
-        v = self.vehicle
-        v.step(1.0 / self.rate_hz, hover_with_yaw_steps(v.time_s), self.env)
-        self.ticks += 1
+        """One physics step of 1/rate_hz s, of every vehicle."""
+        for sim in self.fleet:
+            v = sim.vehicle
+            v.step(1.0 / self.rate_hz, hover_with_yaw_steps(v.time_s, sim.hover_ned_m), sim.env)
+        self.lead.ticks += 1
 
     # ------------------------------------------------------------------ Simulator
 
@@ -77,13 +98,14 @@ class FakeSim:
         return self.vehicle.signals()
 
     def status(self) -> dict:
-        sig = self.vehicle.signals()
+        sig, lead = self.vehicle.signals(), self.lead
         used = min(sig.time_s / BATTERY_LIFE_S, 1.0)
-        return {"mode": "GUIDED", "armed": sig.armed, "landed": sig.on_ground,
+        return {"sysid": self.sysid, "mode": "GUIDED", "armed": sig.armed,
+                "landed": sig.on_ground,
                 "battery_v": BATTERY_FULL_V - used * (BATTERY_FULL_V - BATTERY_EMPTY_V),
                 "battery_pct": 100.0 * (1.0 - used), "gcs_connected": self.gcs_connected,
-                "paused": self.paused, "tick_overruns": self.tick_overruns,
-                "ticks": self.ticks, "rtf": self.rtf}
+                "paused": lead.paused, "tick_overruns": lead.tick_overruns,
+                "ticks": lead.ticks, "rtf": lead.rtf}
 
     def get_param(self, name: str) -> float:
         field, index, scale = PARAMS[name]
@@ -110,7 +132,7 @@ class FakeSim:
     def command(self, action: str, **kwargs) -> str | None:
         self.commands.append((action, kwargs))
         if action in ("pause", "resume"):
-            self.paused = action == "pause"
+            self.lead.paused = action == "pause"
         elif action == "reset":
             self.vehicle = self._new_vehicle()
             self.env.set_params(dataclasses.replace(self.env.params, disturbances=()))
@@ -133,6 +155,19 @@ class FakeSim:
     def add_param_listener(self, callback: Callable[[str, float], None]) -> None:
         self._listeners.append(callback)
 
+    def vehicles(self) -> list[int]:
+        return [sim.sysid for sim in self.fleet]
+
+    def view(self, sysid: int) -> FakeSim:
+        for sim in self.fleet:
+            if sim.sysid == sysid:
+                return sim
+        raise KeyError(sysid)
+
+    def positions_ned_m(self) -> list[tuple[float, float, float]]:
+        return [tuple(o + p for o, p in zip(sim.origin_ned_m, sim.vehicle.kin.pos_ned_m))
+                for sim in self.fleet]
+
 
 async def run_paced(sim: FakeSim, on_tick: Callable[[float], None], stop: asyncio.Event,
                     speed: float = 1.0) -> None:
@@ -141,7 +176,7 @@ async def run_paced(sim: FakeSim, on_tick: Callable[[float], None], stop: asynci
     dt_wall = 1.0 / (sim.rate_hz * speed)
     start = loop.time()
     paced = 0  # ticks' worth of wall time accounted for, paused or not
-    rtf_wall, rtf_sim = start, sim.vehicle.time_s
+    rtf_wall, rtf_sim = start, sim.time_s
     while not stop.is_set():
         now = loop.time()
         target = int((now - start) / dt_wall)
@@ -151,10 +186,10 @@ async def run_paced(sim: FakeSim, on_tick: Callable[[float], None], stop: asynci
         while paced < target:
             if not sim.paused:
                 sim.tick()
-                on_tick(sim.vehicle.time_s)
+                on_tick(sim.time_s)
             paced += 1
         if now - rtf_wall >= 1.0:
-            sim_s = sim.vehicle.time_s
+            sim_s = sim.time_s
             sim.rtf = max(sim_s - rtf_sim, 0.0) / (now - rtf_wall)
             rtf_wall, rtf_sim = now, sim_s
         await asyncio.sleep(dt_wall)
@@ -168,9 +203,9 @@ class SimThread:
     """
 
     def __init__(self, speed: float = 1.0, rate_hz: float = 50.0, token: str | None = None,
-                 seed: int = 0) -> None:
+                 seed: int = 0, count: int = 1) -> None:
         self.speed, self.rate_hz, self.token = speed, rate_hz, token
-        self.sim = FakeSim(seed=seed)
+        self.sim = FakeSim(seed=seed, count=count)
         self.dash: Dashboard | None = None
         self.url = ""
         self._loop: asyncio.AbstractEventLoop | None = None

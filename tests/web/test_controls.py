@@ -1,6 +1,7 @@
 """Control messages: validation and their effect on a Simulator (no sockets)."""
 
 import json
+import re
 
 import pytest
 
@@ -199,3 +200,46 @@ def test_fail_rotor_is_bounded_by_the_simulators_frame():
 def test_limits_are_the_documented_ones():
     assert controls.MAX_MESSAGE_BYTES == 2048 and controls.ROTOR_INDEX_MAX == 7
     assert (controls.RATE_MIN_HZ, controls.RATE_MAX_HZ) == (1.0, 200.0)
+
+
+# --------------------------------------------------------------------------- several vehicles
+
+
+def test_select_and_fleet_parameters_parse():
+    assert parse_control(msg(type="select", sysid=255)) == controls.Select(255)
+    assert parse_control(msg(type="set_fleet_param", name="SIM_WIND_DIR", value=90)) == \
+        controls.SetFleetParam("SIM_WIND_DIR", 90.0)
+    for bad, reason in [(msg(type="select", sysid=256), "sysid must be an integer in [1, 255]"),
+                        (msg(type="select", sysid=[2]), "sysid must be an integer"),
+                        (msg(type="select", sysid=None), "sysid must be an integer"),
+                        (msg(type="set_fleet_param", name="A B", value=1), "parameter name")]:
+        with pytest.raises(ControlError, match=re.escape(reason)):
+            parse_control(bad)
+
+
+def test_select_hands_the_vehicles_view_over_or_refuses_an_unknown_one():
+    sim, chosen = FakeSim(count=3), []
+    select = lambda sysid, view: chosen.append((sysid, view))  # noqa: E731
+    reply = handle_text(msg(type="select", sysid=2, id=1), sim, lambda r: None, select)
+    assert reply == {"type": "ack", "id": 1, "request": "select", "sysid": 2, "rotor_count": 6}
+    assert chosen == [(2, sim.fleet[1])]
+    reply = handle_text(msg(type="select", sysid=4, id=2), sim, lambda r: None, select)
+    assert reply == {"type": "error", "id": 2, "request": "select",
+                     "error": "select: no vehicle has system id 4"}
+    reply = handle_text(msg(type="select", sysid=2), sim, lambda r: None)  # no one to hand it to
+    assert reply["type"] == "error" and "not available" in reply["error"] and len(chosen) == 1
+
+
+def test_a_fleet_parameter_is_set_on_every_vehicle_or_on_none():
+    sim = FakeSim(count=3)
+    reply = apply_control(controls.SetFleetParam("SIM_WIND_SPD", 5.0), sim.fleet[1], lambda r: None, 3)
+    assert reply == {"type": "ack", "id": 3, "request": "set_fleet_param", "name": "SIM_WIND_SPD",
+                     "value": 5.0, "vehicles": 3}
+    assert [s.get_param("SIM_WIND_SPD") for s in sim.fleet] == [5.0] * 3
+    heard = []
+    sim.fleet[0].add_param_listener(lambda n, v: heard.append(v))
+    sim.fleet[2].set_param = lambda name, value: "not on this one"  # the last vehicle refuses
+    reply = apply_control(controls.SetFleetParam("SIM_WIND_SPD", 8.0), sim, lambda r: None)
+    assert reply["type"] == "error"
+    assert reply["error"] == "SIM_WIND_SPD: not on this one (vehicle 3; no vehicle changed)"
+    assert [s.get_param("SIM_WIND_SPD") for s in sim.fleet] == [5.0] * 3 and heard == [8.0, 5.0]

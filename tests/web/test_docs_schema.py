@@ -1,4 +1,4 @@
-"""docs/dashboard.md documents exactly the keys the server sends in a frame."""
+"""docs/dashboard.md documents exactly the keys the server sends in a frame and a fleet message."""
 
 import json
 import re
@@ -12,9 +12,9 @@ from tests.web.fakesim import TIMEOUT_FACTOR, FakeSim, SimThread
 DOC = Path(__file__).resolve().parents[2] / "docs" / "dashboard.md"
 
 
-def documented_frame_keys() -> list[str]:
-    """The backticked first-column keys of the table after the ``frame-keys`` marker."""
-    text = DOC.read_text(encoding="utf-8").split("<!-- frame-keys", 1)[1]
+def documented_frame_keys(marker: str = "frame-keys") -> list[str]:
+    """The backticked first-column keys of the table after the ``marker`` comment."""
+    text = DOC.read_text(encoding="utf-8").split(f"<!-- {marker}", 1)[1]
     keys = []
     for line in text.splitlines()[1:]:
         if not line.startswith("|"):
@@ -41,3 +41,13 @@ def test_documented_keys_are_the_keys_sent():
             if message["type"] == "frame":
                 break
     assert list(message) == documented_frame_keys()
+
+
+def test_documented_fleet_keys_are_the_keys_sent():
+    with SimThread(count=2) as st, connect(st.ws_url, open_timeout=10 * TIMEOUT_FACTOR) as ws:
+        while True:
+            message = json.loads(ws.recv(timeout=10 * TIMEOUT_FACTOR))
+            if message["type"] == "fleet":
+                break
+    assert list(message) == documented_frame_keys("fleet-keys")
+    assert list(messages.fleet_message(0.0, [1], [(0.0, 0.0, 0.0)])) == list(message)

@@ -85,3 +85,21 @@ def test_status_hello_and_param_messages():
         "max_message_bytes": 2048, "rotor_count": 6}
     assert messages.param_message("SIM_WIND_SPD", 3.0) == {"type": "param", "name": "SIM_WIND_SPD",
                                                          "value": 3.0}
+
+
+def test_fleet_message_is_bounded_for_250_vehicles():
+    positions = [(-1234.567891, 987.654321 + i, -100.5 - i / 3) for i in range(250)]
+    m = messages.fleet_message(12.3456789, range(1, 251), positions)
+    assert m["sysids"] == list(range(1, 251)) and m["time_s"] == 12.345679
+    assert m["pos_ned_m"][0] == [-1234.57, 987.65, -100.5]
+    assert len(messages.encode(m)) < 10_000
+
+
+def test_the_status_and_the_frame_name_the_vehicle():
+    sim = FakeSim(count=2)
+    sim.tick()
+    assert messages.status_message(sim.fleet[1].status())["sysid"] == 2
+    assert messages.build_frame(sim.signals(), sim.status(), 1, 50.0)["sysid"] == 1
+    assert sim.vehicles() == [1, 2] and sim.view(2) is sim.fleet[1] and sim.view(1) is sim
+    with pytest.raises(KeyError):
+        sim.view(3)

@@ -5,6 +5,10 @@
 request out on a :class:`~mavhexa.core.dashboard.simulator.Simulator` and returns the reply. No
 sockets and no clock here; docs/dashboard.md lists the messages.
 
+With several vehicles a request acts on the client's selected vehicle (the ``sim`` it is
+given is that vehicle's view), but ``select`` changes the selection and ``set_fleet_param``
+sets one parameter on every vehicle, all or none.
+
 Parameter values are checked for type and finiteness here; each parameter's own range is
 the parameter registry's business (``set_param`` returns its refusal, which becomes an
 error frame), so ranges are defined once. JSON bounds neither digits nor exponents: an
@@ -34,6 +38,7 @@ GUST_DURATION_S = (0.05, 60.0)
 ROTOR_INDEX_MAX = MAX_ROTORS - 1  # fail_rotor's bound here; the simulator's frame has the final say
 ID_MAX_CHARS = 64
 ID_INT_MAX = 2**53 - 1           # |integer id|: the largest the page's JavaScript holds exactly
+SYSID_MAX = 255                  # MAVLink system ids are 1..255
 
 
 class ControlError(ValueError):
@@ -46,6 +51,21 @@ class SetParam:
 
     name: str
     value: float
+
+
+@dataclass(frozen=True, slots=True)
+class SetFleetParam:
+    """Change one registry parameter on every vehicle (all or none)."""
+
+    name: str
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
+class Select:
+    """Watch and control vehicle ``sysid`` from now on (this client only)."""
+
+    sysid: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +90,7 @@ class SetRate:
     rate_hz: float
 
 
-Request = SetParam | GetParams | Command | SetRate
+Request = SetParam | SetFleetParam | Select | GetParams | Command | SetRate
 
 
 # --------------------------------------------------------------------------- field checks
@@ -132,8 +152,11 @@ def _action(value: Any, key: str) -> str:
 
 
 # what each message type and each command action must carry (all fields required)
+_SET_PARAM = {"name": _param_name, "value": _number(-PARAM_VALUE_MAX, PARAM_VALUE_MAX)}
 MESSAGES: dict[str, dict[str, Callable[[Any, str], Any]]] = {
-    "set_param": {"name": _param_name, "value": _number(-PARAM_VALUE_MAX, PARAM_VALUE_MAX)},
+    "set_param": _SET_PARAM,
+    "set_fleet_param": _SET_PARAM,
+    "select": {"sysid": _integer(1, SYSID_MAX)},
     "get_params": {"names": _param_names},
     "set_rate": {"rate_hz": check_rate_hz},
     "command": {"action": _action},
@@ -211,11 +234,7 @@ def parse_request(msg: dict) -> Request:
         args = _fields(msg, ACTIONS[action], {"type", "id", "action"}, action)
         return Command(action, tuple(args.items()))
     f = _fields(msg, MESSAGES[kind], {"type", "id"}, kind)
-    if kind == "set_param":
-        return SetParam(f["name"], f["value"])
-    if kind == "get_params":
-        return GetParams(f["names"])
-    return SetRate(f["rate_hz"])
+    return _REQUESTS[kind](*f.values())
 
 
 def error_message(reason: str, request_type: str | None = None, mid: int | str | None = None) -> dict:
@@ -226,16 +245,54 @@ def error_message(reason: str, request_type: str | None = None, mid: int | str |
 # --------------------------------------------------------------------------- effects
 
 
+_REQUESTS: dict[str, type] = {"set_param": SetParam, "set_fleet_param": SetFleetParam,
+                              "select": Select, "get_params": GetParams, "set_rate": SetRate}
+_TYPES = {cls: kind for kind, cls in _REQUESTS.items()} | {Command: "command"}
+
+
 def request_type(request: Request) -> str:
     """The wire ``type`` of a request (``command`` actions are named in the reply)."""
-    return {SetParam: "set_param", GetParams: "get_params", Command: "command",
-            SetRate: "set_rate"}[type(request)]
+    return _TYPES[type(request)]
+
+
+def _set_everywhere(request: SetFleetParam, sim: Simulator, mid: int | str | None) -> dict:
+    """``request``'s parameter on every vehicle; at the first refusal, the vehicles already
+    changed get their old value back."""
+    kind, name = "set_fleet_param", request.name
+    views = [sim.view(sysid) for sysid in sim.vehicles()]
+    try:
+        before = [view.get_param(name) for view in views]
+    except KeyError:
+        return error_message(f"{name}: unknown parameter", kind, mid)
+    for k, view in enumerate(views):
+        refusal = view.set_param(name, request.value)
+        if refusal is not None:
+            for done, old in zip(views[:k], before):
+                done.set_param(name, old)
+            return error_message(f"{name}: {refusal} (vehicle {sim.vehicles()[k]}; no vehicle "
+                                 "changed)", kind, mid)
+    return {"type": "ack", "id": mid, "request": kind, "name": name,
+            "value": float(sim.get_param(name)), "vehicles": len(views)}
 
 
 def apply_control(request: Request, sim: Simulator, set_rate: Callable[[float], None],
-                  mid: int | str | None = None) -> dict:
-    """Carry out ``request`` on ``sim`` (``set_rate`` changes the frame rate); the reply."""
+                  mid: int | str | None = None,
+                  select: Callable[[int, Simulator], None] | None = None) -> dict:
+    """Carry out ``request`` on ``sim`` (``set_rate`` changes the frame rate, ``select(sysid,
+    view)`` makes a vehicle's view the client's; without it, ``select`` is refused); the reply."""
     kind = request_type(request)
+    if isinstance(request, Select):
+        try:
+            view = sim.view(request.sysid)
+        except KeyError:
+            return error_message(f"select: no vehicle has system id {request.sysid}", kind, mid)
+        if select is None:
+            return error_message("select: not available here", kind, mid)
+        select(request.sysid, view)
+        return {"type": "ack", "id": mid, "request": kind, "sysid": request.sysid,
+                "rotor_count": view.rotor_count()}
+    if isinstance(request, SetFleetParam):
+        return _set_everywhere(request, sim, mid)
     if isinstance(request, GetParams):
         values, unknown = {}, []
         for name in request.names:
@@ -263,7 +320,8 @@ def apply_control(request: Request, sim: Simulator, set_rate: Callable[[float], 
     return {"type": "ack", "id": mid, "request": kind, "action": request.action}
 
 
-def handle_text(data: str | bytes, sim: Simulator, set_rate: Callable[[float], None]) -> dict:
+def handle_text(data: str | bytes, sim: Simulator, set_rate: Callable[[float], None],
+                select: Callable[[int, Simulator], None] | None = None) -> dict:
     """Validate and carry out one incoming message; the reply to send (ack, params or error)."""
     mid, kind = None, None
     try:
@@ -274,4 +332,4 @@ def handle_text(data: str | bytes, sim: Simulator, set_rate: Callable[[float], N
     except ControlError as exc:
         return error_message(str(exc), kind if isinstance(kind, str) and kind in MESSAGES else None,
                              mid)
-    return apply_control(request, sim, set_rate, mid)
+    return apply_control(request, sim, set_rate, mid, select)

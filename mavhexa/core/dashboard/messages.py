@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from mavhexa.core.dashboard.simulator import STATUS_KEYS
@@ -19,6 +19,7 @@ from mavhexa.core.vehicle import Signals
 
 PROTOCOL_VERSION = 1
 DIGITS = 6  # decimals kept in frame floats: 1 um, 1 urad, well below anything plotted
+MAP_DIGITS = 2  # decimals kept in fleet positions: 1 cm, a fraction of a pixel on the map
 
 
 def _vec(values: Iterable[float]) -> list[float]:
@@ -92,6 +93,14 @@ def hello_message(frame_rate_hz: float, max_message_bytes: int, rotor_count: int
     """The first message on every connection: what this server speaks."""
     return {"type": "hello", "protocol": PROTOCOL_VERSION, "frame_rate_hz": frame_rate_hz,
             "max_message_bytes": max_message_bytes, "rotor_count": rotor_count}
+
+
+def fleet_message(time_s: float, sysids: Sequence[int],
+                  positions_ned_m: Sequence[Sequence[float]]) -> dict:
+    """Every vehicle's position for the map: ``pos_ned_m[i]`` (m, NED, relative to the first
+    vehicle's origin, to 1 cm) is vehicle ``sysids[i]``'s, at simulation time ``time_s``."""
+    return {"type": "fleet", "time_s": round(time_s, DIGITS), "sysids": list(sysids),
+            "pos_ned_m": [[round(v, MAP_DIGITS) for v in pos] for pos in positions_ned_m]}
 
 
 def param_message(name: str, value: float) -> dict:

@@ -16,8 +16,9 @@ const PARAMS = {
   SIM_DIST_ME:   {group: "moment", label: "E", unit: "N m", min: -2,  max: 2,  step: 0.05},
   SIM_DIST_MD:   {group: "moment", label: "D", unit: "N m", min: -2,  max: 2,  step: 0.05},
 };
+// fleet: with several vehicles, the group can be set on all of them at once
 const GROUPS = {
-  wind:   {title: "Wind", note: "mean, from; Dryden turbulence W20", kind: "slider"},
+  wind:   {title: "Wind", note: "mean, from; Dryden turbulence W20", kind: "slider", fleet: true},
   force:  {title: "Force step", note: "disturbance force, N, NED", kind: "vector"},
   moment: {title: "Moment step", note: "disturbance moment, N m, NED axes", kind: "vector"},
 };
@@ -28,12 +29,17 @@ const RECONNECT_MS = 1000;
 const LOG_LINES = 8;
 const PLOT_HEIGHT_PX = 165;
 const DEG = 180 / Math.PI;
+const TRAIL_S = 60;            // seconds of positions kept per vehicle on the map
+const TRAIL_POINTS = 600;      // and never more points than this (the server sends 5 per s)
+const MAP_MIN_SPAN_M = 20;     // the map shows at least this many metres across
+const MAP_PICK_PX = 24;        // a click this close to a vehicle selects it
+const MAP_LABELS_MAX = 40;     // vehicles labelled by system id (all of them, up to this many)
 
 // ---------------------------------------------------------------- colours and series helpers
 
 const C = {
   n: "#ff6b6b", e: "#51cf66", d: "#4dabf7", meas: "#ffd43b", sp: "#ced4da", ref: "#868e96",
-  u: "#da77f2", axis: "#aeb4bb", grid: "#2b3037",
+  u: "#da77f2", axis: "#aeb4bb", grid: "#2b3037", text: "#e9ecef",
   rotors: ["#ff6b6b", "#ffa94d", "#ffd43b", "#51cf66", "#4dabf7", "#cc5de8", "#f783ac", "#20c997"],
 };
 const NED = [["N", C.n], ["E", C.e], ["D", C.d]];
@@ -115,6 +121,13 @@ const state = {
   ws: null,
   nextId: 1,
   pending: {},         // request id -> what the log should say
+  sysid: null,         // the vehicle watched (from the first frame, then from select's ack)
+  sysids: [],          // every vehicle (from the fleet messages; empty with one vehicle)
+  fleet: null,         // the newest fleet message
+  trails: new Map(),   // sysid -> [[time_s, north_m, east_m], ...], the last TRAIL_S
+  mapDirty: false,
+  mapDraws: 0,
+  mapMarkers: [],      // where the last map drew each vehicle: {sysid, x, y} in CSS pixels
 };
 window.mavhexa = state;  // for people at the console, and for the browser test
 
@@ -152,7 +165,8 @@ function send(msg, note) {
 function onMessage(m) {
   switch (m.type) {
     case "frame": onFrame(m); break;
-    case "status": state.status = m; break;
+    case "status": if (isWatched(m)) state.status = m; break;
+    case "fleet": onFleet(m); break;
     case "hello": $("rate-hz").value = String(m.frame_rate_hz); setRotorCount(m.rotor_count); break;
     case "params": delete state.pending[m.id];
       Object.entries(m.values).forEach(([k, v]) => showParam(k, v));
@@ -162,6 +176,7 @@ function onMessage(m) {
     case "ack": {
       const note = state.pending[m.id];
       delete state.pending[m.id];
+      if (m.request === "select") watch(m.sysid, m.rotor_count);
       if (note) log(note, "ok");
       break;
     }
@@ -169,7 +184,14 @@ function onMessage(m) {
   }
 }
 
+/** Whether a frame or status is about the vehicle watched (not one from before a select). */
+function isWatched(m) {
+  return state.sysid === null || m.sysid == null || m.sysid === state.sysid;
+}
+
 function onFrame(f) {
+  if (state.sysid === null) state.sysid = f.sysid;
+  if (!isWatched(f)) return;
   const frames = state.frames;
   const last = state.latest;
   if (last && f.time_s < last.time_s) frames.length = 0;  // reset: time went back
@@ -193,6 +215,139 @@ function lowerBound(frames, t) {
     if (frames[mid].time_s < t) lo = mid + 1; else hi = mid;
   }
   return lo;
+}
+
+// ---------------------------------------------------------------- the fleet
+
+/** The selection acknowledged: from now on the page is about vehicle ``sysid``. */
+function watch(sysid, rotorCount) {
+  state.sysid = sysid;
+  $("vehicle").value = String(sysid);
+  state.frames.length = 0;
+  state.latest = null;
+  state.lastSeq = null;
+  state.status = null;
+  setRotorCount(rotorCount);
+  send({type: "get_params", names: Object.keys(PARAMS)}, null);
+  state.dirty = state.mapDirty = true;
+}
+
+function onFleet(m) {
+  if (m.sysids.join() !== state.sysids.join()) setVehicles(m.sysids);
+  state.fleet = m;
+  const t = m.time_s;
+  m.sysids.forEach((id, i) => {
+    const trail = state.trails.get(id);
+    if (trail.length && t < trail[trail.length - 1][0]) trail.length = 0;  // time went back
+    trail.push([t, m.pos_ned_m[i][0], m.pos_ned_m[i][1]]);
+    let old = 0;
+    while (old < trail.length && trail[old][0] < t - TRAIL_S) old++;
+    trail.splice(0, Math.max(old, trail.length - TRAIL_POINTS));
+  });
+  state.mapDirty = true;
+}
+
+/** The vehicles of the fleet: the selector's choices, a trail each; the fleet's widgets show. */
+function setVehicles(sysids) {
+  state.sysids = sysids.slice();
+  const sel = $("vehicle");
+  sel.replaceChildren(...sysids.map((id) => new Option(`${id}`, String(id))));
+  if (state.sysid !== null) sel.value = String(state.sysid);
+  const trails = new Map(sysids.map((id) => [id, state.trails.get(id) || []]));
+  state.trails = trails;
+  $("map-origin").textContent = sysids[0];
+  document.querySelectorAll(".fleet-only").forEach((el) => { el.hidden = sysids.length < 2; });
+}
+
+function select(sysid) {
+  if (sysid !== state.sysid) send({type: "select", sysid}, `watching vehicle ${sysid}`);
+}
+
+/** A step of 1, 2 or 5 times a power of ten: about ``target`` metres. */
+function niceStep(target) {
+  const p = 10 ** Math.floor(Math.log10(target));
+  return [1, 2, 5, 10].map((k) => k * p).find((s) => s >= target);
+}
+
+/** The top view: north up, east right, equal scales; trails, then the vehicles on top. */
+function drawMap() {
+  if (!state.mapDirty || !state.fleet || state.sysids.length < 2) return;
+  state.mapDirty = false;
+  const canvas = $("map");
+  const w = canvas.clientWidth, h = canvas.clientHeight, dpr = window.devicePixelRatio || 1;
+  if (!w || !h) return;
+  if (canvas.width !== Math.round(w * dpr) || canvas.height !== Math.round(h * dpr)) {
+    canvas.width = Math.round(w * dpr);
+    canvas.height = Math.round(h * dpr);
+  }
+  const ctx = canvas.getContext("2d");
+  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  ctx.clearRect(0, 0, w, h);
+  let minN = Infinity, maxN = -Infinity, minE = Infinity, maxE = -Infinity;
+  for (const trail of state.trails.values()) {
+    for (const [, n, e] of trail) {
+      minN = Math.min(minN, n); maxN = Math.max(maxN, n);
+      minE = Math.min(minE, e); maxE = Math.max(maxE, e);
+    }
+  }
+  const cn = (minN + maxN) / 2, ce = (minE + maxE) / 2, pad = 28;
+  const span = Math.max(maxN - minN, maxE - minE, MAP_MIN_SPAN_M) * 1.15;
+  const scale = Math.min(w - 2 * pad, h - 2 * pad) / span;  // px per metre
+  const x = (e) => w / 2 + (e - ce) * scale;
+  const y = (n) => h / 2 - (n - cn) * scale;
+  // grid: a line every nice step, labelled in metres
+  const step = niceStep(80 / scale);
+  ctx.strokeStyle = C.grid; ctx.fillStyle = C.axis; ctx.lineWidth = 1; ctx.font = "10px sans-serif";
+  for (let e = Math.ceil((ce - w / 2 / scale) / step) * step; x(e) < w; e += step) {
+    ctx.beginPath(); ctx.moveTo(x(e), 0); ctx.lineTo(x(e), h); ctx.stroke();
+    ctx.fillText(`E ${+e.toFixed(3)}`, x(e) + 2, h - 3);
+  }
+  for (let n = Math.ceil((cn - h / 2 / scale) / step) * step; y(n) > 0; n += step) {
+    ctx.beginPath(); ctx.moveTo(0, y(n)); ctx.lineTo(w, y(n)); ctx.stroke();
+    ctx.fillText(`N ${+n.toFixed(3)}`, 2, y(n) - 2);
+  }
+  const colour = (i) => C.rotors[i % C.rotors.length];
+  ctx.lineWidth = 1.4;
+  ctx.globalAlpha = 0.55;
+  state.sysids.forEach((id, i) => {
+    const trail = state.trails.get(id);
+    ctx.strokeStyle = colour(i);
+    ctx.beginPath();
+    trail.forEach(([, n, e], k) => (k ? ctx.lineTo(x(e), y(n)) : ctx.moveTo(x(e), y(n))));
+    ctx.stroke();
+  });
+  ctx.globalAlpha = 1;
+  const markers = [];
+  const labels = state.sysids.length <= MAP_LABELS_MAX;
+  state.fleet.sysids.forEach((id, i) => {
+    const [n, e] = state.fleet.pos_ned_m[i];
+    const px = x(e), py = y(n), watched = id === state.sysid;
+    markers.push({sysid: id, x: px, y: py});
+    ctx.fillStyle = colour(i);
+    ctx.beginPath(); ctx.arc(px, py, watched ? 6 : 4, 0, 2 * Math.PI); ctx.fill();
+    if (watched) {
+      ctx.strokeStyle = C.text; ctx.lineWidth = 2;
+      ctx.beginPath(); ctx.arc(px, py, 9, 0, 2 * Math.PI); ctx.stroke();
+    }
+    if (labels || watched) {
+      ctx.fillStyle = watched ? C.text : C.axis;
+      ctx.fillText(String(id), px + 8, py - 8);
+    }
+  });
+  state.mapMarkers = markers;
+  state.mapDraws++;
+}
+
+/** A click on the map: the nearest vehicle within MAP_PICK_PX is selected. */
+function pickOnMap(ev) {
+  const r = $("map").getBoundingClientRect();
+  const cx = ev.clientX - r.left, cy = ev.clientY - r.top;
+  let best = null, bestD = MAP_PICK_PX;
+  for (const m of state.mapMarkers) {
+    const d = Math.hypot(m.x - cx, m.y - cy);
+    if (d < bestD) { best = m; bestD = d; }
+  }
+  if (best) select(best.sysid);
 }
 
 // ---------------------------------------------------------------- header
@@ -234,6 +389,8 @@ function updateHeader() {
     if (document.activeElement !== sel) sel.value = String(failed.length ? failed[0] : -1);
     if (document.activeElement !== $("rate-hz")) $("rate-hz").value = String(f.frame_rate_hz);
   }
+  const vehicle = $("vehicle");
+  if (state.sysid !== null && document.activeElement !== vehicle) vehicle.value = String(state.sysid);
   $("h-fps").textContent = fmt(state.fps, 0);
   $("h-dropped").textContent = state.dropped;
 }
@@ -319,8 +476,12 @@ function showParam(name, value) {
   if (out) out.textContent = fmt(value, 1);
 }
 
+/** Set a parameter on the vehicle watched, or on every vehicle when its group says so. */
 function setParam(name, value) {
-  send({type: "set_param", name, value: Number(value)}, `${name} = ${fmt(value)} ${PARAMS[name].unit}`);
+  const all = GROUPS[PARAMS[name].group].fleet && state.sysids.length > 1
+    && $(`${PARAMS[name].group}-all`).checked;
+  send({type: all ? "set_fleet_param" : "set_param", name, value: Number(value)},
+       `${name} = ${fmt(value)} ${PARAMS[name].unit}` + (all ? " on every vehicle" : ""));
 }
 
 function buildParamControls() {
@@ -329,6 +490,15 @@ function buildParamControls() {
     const panel = document.createElement("div");
     panel.className = "group";
     panel.innerHTML = `<h2>${g.title} <small>${g.note}</small></h2>`;
+    if (g.fleet) {
+      const all = document.createElement("label");
+      all.className = "fleet-only";
+      all.hidden = true;
+      all.title = "set these on every vehicle, not only the one watched";
+      const box = Object.assign(document.createElement("input"), {type: "checkbox", id: `${group}-all`});
+      all.append(box, " all vehicles");
+      panel.appendChild(all);
+    }
     const names = Object.keys(PARAMS).filter((n) => PARAMS[n].group === group);
     const box = document.createElement("div");
     box.className = g.kind === "vector" ? "row3" : "sliders";
@@ -398,6 +568,9 @@ function bindControls() {
   $("rate-hz").addEventListener("change", (e) =>
     send({type: "set_rate", rate_hz: Number(e.target.value)}, `frames at ${e.target.value} Hz`));
   $("csv").addEventListener("click", () => downloadCsv(Number($("csv-seconds").value)));
+  $("vehicle").addEventListener("change", (e) => select(Number(e.target.value)));
+  $("map").addEventListener("click", pickOnMap);
+  new ResizeObserver(() => { state.mapDirty = true; }).observe($("map"));
 }
 
 /** The frame's rotor count: the fail-rotor choices (none, rotor 1..count: 1-based on the
@@ -475,6 +648,7 @@ function start() {
   let count = 0, since = performance.now();
   setInterval(() => {
     redraw();
+    drawMap();
     updateHeader();
     const now = performance.now();
     if (now - since >= 1000) {
