@@ -230,7 +230,7 @@ def build(args: argparse.Namespace) -> Built:
                 raise ConfigError(f"--params {path}: folder {path.parent} does not exist")
             store = ParamStore(path, registry)
         ap = Autopilot(tree, home=homes[i], sysid=sysid + i, seed=args.seed + i,
-                       persist=None if store is None else store.save)
+                       persist=None if store is None else store.save, phase=i)
         ap.signing.set_key(key)
         ap.signing.unsigned_read_only = not args.signing_strict
         aps.append(ap)

@@ -55,12 +55,12 @@ class LockstepSim:
     def __init__(self, config: dict | None = None, params: dict[str, float] | None = None,
                  seed: int = 0, home: tuple[float, ...] = DEFAULT_HOME, sysid: int = 1,
                  keep: int = 100_000, tlog: str | os.PathLike | None = None,
-                 trusted: bool = False) -> None:
+                 trusted: bool = False, phase: int = 0) -> None:
         tree = Tree(Config.from_dict(config or {}))
         registry = ParamRegistry()
         for name, value in (params or {}).items():
             tree = registry.set(tree, name, value)
-        self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed)
+        self.autopilot = Autopilot(tree, home=home, sysid=sysid, seed=seed, phase=phase)
         self.dt_s = 1.0 / tree.config.sim.rate_hz
         self._session = PeerSession(self.autopilot)
         self._rx = mavlink.MAVLink(None, GCS_SYSID, GCS_COMPID)  # parses what the vehicle sends
@@ -163,7 +163,8 @@ class LockstepSwarm:
         if not 1 <= count <= 255 - sysid + 1:
             raise ValueError("count: 1 up to the system ids left from sysid to 255")
         homes = grid_homes(home, count, spacing_m)
-        self.sims = [LockstepSim(config, params, seed + k, homes[k], sysid + k) for k in range(count)]
+        self.sims = [LockstepSim(config, params, seed + k, homes[k], sysid + k, phase=k)
+                     for k in range(count)]
         self.fleet = Fleet([s.autopilot for s in self.sims])
         self.dt_s = self.sims[0].dt_s
         for sim in self.sims:

@@ -19,7 +19,7 @@ ARM, MODE, TAKEOFF = (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_S
 
 
 def autopilots() -> list[Autopilot]:
-    return [Autopilot(tree(), sysid=k + 1, seed=10 + k,
+    return [Autopilot(tree(), sysid=k + 1, seed=10 + k, phase=k,
                       home=(-35.36 + 0.001 * k, 149.16, 584.0)) for k in range(3)]
 
 

@@ -81,6 +81,8 @@ from mavhexa.core.model.rotors import max_thrust_n
 from mavhexa.core.params import Disturbance
 from mavhexa.core.vehicle import Setpoint, Vehicle
 
+#: a swarm's telemetry schedules are spread over this much time (the period of a 10 Hz stream)
+TELEMETRY_PHASE_SPAN_S = 0.1
 Out = tuple[Any, Any]  # (peer or None for all, pymavlink message)
 Geo = tuple[float, float, float]
 
@@ -99,11 +101,16 @@ FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
 
 
 class Autopilot:
-    """A hexacopter on MAVLink: ``handle`` messages, ``tick`` time, send what they return."""
+    """A hexacopter on MAVLink: ``handle`` messages, ``tick`` time, send what they return.
+
+    ``phase``: ticks by which this vehicle's slow loop and telemetry schedule are shifted, so
+    that the vehicles of a swarm do not all do that work on the same tick (0: the first tick).
+    """
 
     def __init__(self, tree: Tree | None = None, *, home: tuple[float, ...] = DEFAULT_HOME,
                  sysid: int = 1, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1, seed: int = 0,
-                 persist: Callable[[Tree], None] | None = None) -> None:
+                 persist: Callable[[Tree], None] | None = None, phase: int = 0) -> None:
+        self._phase0 = int(phase)
         tree = Tree() if tree is None else tree
         self.tree = tree
         self.sysid, self.compid = sysid, compid
@@ -135,7 +142,7 @@ class Autopilot:
         self.params = ParamService(self.registry, lambda: self.tree,
                                    lambda t: self.apply_tree(t, announce=False), self.notify,
                                    self._store, lambda: self.stored_tree)
-        self.telemetry = Telemetry()
+        self.telemetry = Telemetry(phase_s=self._phase0 / tree.config.sim.rate_hz % TELEMETRY_PHASE_SPAN_S)
         self.counters = {"handled": 0, "wrong_target": 0, "setpoints_refused": 0,
                          "setpoints_ignored": 0, "nan_setpoints": 0}
         self.signing = Signing()  # MAVLink 2 signing (off until a key is set); the codecs share it
@@ -166,7 +173,7 @@ class Autopilot:
         self._last_bits = b""  # _last_setpoint's block, packed (_setpoint_to_fly)
         self._published = (self.modes.mode, self.modes.armed)
         self._every = max(1, round(tree.config.sim.rate_hz / SLOW_LOOP_HZ))
-        self._phase = -1  # the first tick runs the slow loop
+        self._phase = -1 - self._phase0 % self._every  # the slow loop's first tick: 0 + phase
 
     # ------------------------------------------------------------------ the runtime's calls
 

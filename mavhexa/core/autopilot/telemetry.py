@@ -492,8 +492,9 @@ RATE_MAX_HZ = 100.0
 class Telemetry:
     """Per-peer schedules over STREAMS. ``due(now)`` says what to send to whom."""
 
-    def __init__(self, streams: Sequence[Stream] = STREAMS) -> None:
+    def __init__(self, streams: Sequence[Stream] = STREAMS, phase_s: float = 0.0) -> None:
         self.streams = {s.msg_id: s for s in streams}
+        self.phase_s = phase_s  # a peer's streams start this long after it is added (or a restart)
         self._peers: dict[Any, dict[int, _Entry]] = {}
         self._soonest: dict[Any, float] = {}  # per peer: when its next message is due
         self._next_s = math.inf  # at most the soonest of them: before it, ``due`` has nothing to do
@@ -506,10 +507,11 @@ class Telemetry:
     def add_peer(self, peer: Any, now_s: float) -> None:
         if peer in self._peers:
             return
-        self._peers[peer] = {s.msg_id: _Entry(1.0 / s.rate_hz if s.rate_hz > 0 else 0.0, now_s)
+        start = now_s + self.phase_s
+        self._peers[peer] = {s.msg_id: _Entry(1.0 / s.rate_hz if s.rate_hz > 0 else 0.0, start)
                              for s in self.streams.values()}
-        self._soonest[peer] = now_s
-        self._next_s = min(self._next_s, now_s)
+        self._soonest[peer] = start
+        self._next_s = min(self._next_s, start)
 
     def remove_peer(self, peer: Any) -> None:
         self._peers.pop(peer, None)
@@ -545,12 +547,14 @@ class Telemetry:
                 self._soon(peer, now_s)
 
     def restart(self, now_s: float) -> None:
-        """Time went back (a reset): everything is due from ``now_s`` again, rates kept."""
+        """Time went back (a reset): everything is due from ``now_s`` (+ the phase) again, rates
+        kept."""
+        start = now_s + self.phase_s
         for peer, entries in self._peers.items():
             for e in entries.values():
-                e.next_s = now_s
-            self._soonest[peer] = now_s
-        self._next_s = now_s
+                e.next_s = start
+            self._soonest[peer] = start
+        self._next_s = start
 
     def interval_s(self, peer: Any, msg_id: int) -> float | None:
         entries = self._peers.get(peer)
