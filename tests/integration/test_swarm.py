@@ -92,12 +92,17 @@ def test_mavsdk_sees_three_systems_on_one_connection_and_arms_one(vehicle):
                 await asyncio.sleep(0.1)
             systems = {await s.get_system_id(): s for s in await sdk.get_systems()}
             assert set(systems) == {1, 2, 3}
-            await ActionAsync(systems[2]).arm()
-            for sysid, system in systems.items():
-                tel = TelemetryAsync(system)
+            # the plugins live as long as the connection, as in MAVSDK's examples: one that is
+            # collected while MAVSDK shuts down can abort the process
+            tels = {sysid: TelemetryAsync(system) for sysid, system in systems.items()}
+            action = ActionAsync(systems[2])
+            await action.arm()
+            for sysid, tel in tels.items():
                 for _ in range(int(timeout(10) / 0.1)):
                     if await tel.armed() == (sysid == 2):
                         break
                     await asyncio.sleep(0.1)
                 assert await tel.armed() == (sysid == 2), sysid
-    asyncio.run(main())
+            return tels, action
+    plugins = asyncio.run(main())
+    del plugins  # after MAVSDK has shut down
