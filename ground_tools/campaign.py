@@ -23,6 +23,7 @@ A campaign is a TOML file (every key optional)::
     damping_pct = 10.0         # k_r
     motor_tau_pct = 30.0       # the motors' time constant
     rotor_failure_prob = 0.0   # the chance that one rotor, chosen at random, fails at a random time
+    cg_offset_m = 0.0          # the centre of gravity up to this far from the rotors' centre, any way
 
 Run ``k`` draws from ``numpy.random.default_rng([seed, k])`` alone, and every configuration
 flies the same draw (common random numbers, so configurations are compared on the same
@@ -58,6 +59,7 @@ class Spread(Params):
     damping_pct: float = spec(10.0, 0.0, 50.0, unit="%")
     motor_tau_pct: float = spec(30.0, 0.0, 80.0, unit="%")
     rotor_failure_prob: float = spec(0.0, 0.0, 1.0)
+    cg_offset_m: float = spec(0.0, 0.0, 0.2, unit="m")
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,7 @@ class Draw(NamedTuple):
     scales: dict[str, float]        # mass, inertia, drag, damping, motor_tau: true / assumed
     failure: tuple[int, float] | None  # (rotor index, time s) or None
     values: dict[str, float]
+    cg_frd_m: tuple[float, float] = (0.0, 0.0)  # the true centre of gravity off the rotors' centre
 
 
 def draw(campaign: Campaign, run: int, rotors: int = 6) -> Draw:
@@ -178,6 +181,7 @@ def draw(campaign: Campaign, run: int, rotors: int = 6) -> Draw:
     fails = rng.uniform() < s.rotor_failure_prob
     failure = (int(rng.integers(rotors)), u(0.1 * T, 0.9 * T)) if fails else None
     env_seed = int(rng.integers(2**63))
+    cg = s.cg_offset_m * math.sqrt(rng.uniform()), u(0.0, 2.0 * math.pi)  # uniform over the disc
     environment = {
         "wind_speed_m_s": wind, "wind_from_rad": wind_from - 2.0 * math.pi if wind_from > math.pi else wind_from,
         "turbulence_w20_m_s": w20,
@@ -191,9 +195,11 @@ def draw(campaign: Campaign, run: int, rotors: int = 6) -> Draw:
               "force_step_n": float(np.linalg.norm(force)), "force_step_t_s": t_force,
               "moment_step_nm": float(np.linalg.norm(moment)), "moment_step_t_s": t_moment,
               "gust_n": gust, "gust_t_s": t_gust, **{f"{k}_scale": v for k, v in scales.items()},
+              "cg_offset_m": cg[0], "cg_dir_rad": cg[1],
               "failed_rotor": -1 if failure is None else failure[0],
               "failure_t_s": math.nan if failure is None else failure[1]}
-    return Draw(run, env_seed, environment, scales, failure, values)
+    cg_frd_m = (cg[0] * math.cos(cg[1]), cg[0] * math.sin(cg[1]))
+    return Draw(run, env_seed, environment, scales, failure, values, cg_frd_m)
 
 
 def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
@@ -216,6 +222,7 @@ def configs_of(table: dict[str, Any], d: Draw, overrides: dict[str, Any] | None 
         airframe=a.replace(mass_kg=a.mass_kg * sc["mass"], ixx_kg_m2=a.ixx_kg_m2 * sc["inertia"],
                            iyy_kg_m2=a.iyy_kg_m2 * sc["inertia"], izz_kg_m2=a.izz_kg_m2 * sc["inertia"],
                            drag_n_s_m=a.drag_n_s_m * sc["drag"],
-                           damping_nm_s_rad=a.damping_nm_s_rad * sc["damping"]),
+                           damping_nm_s_rad=a.damping_nm_s_rad * sc["damping"],
+                           cg_x_m=a.cg_x_m + d.cg_frd_m[0], cg_y_m=a.cg_y_m + d.cg_frd_m[1]),
         rotor=r.replace(time_constant_s=r.time_constant_s * sc["motor_tau"]))
     return config, truth

@@ -173,6 +173,10 @@ class Airframe(Params):
     air_density_kg_m3: float = spec(1.293, 0.1, 2.0, unit="kg/m^3")
     frame_class: int = spec(2, 0, 17, doc="ArduPilot FRAME_CLASS: 1 quad, 2 hexa, 3 octa")
     frame_type: int = spec(0, 0, 19, doc="ArduPilot FRAME_TYPE: 0 plus, 1 X")
+    cg_x_m: float = spec(0.0, -0.2, 0.2, unit="m",
+                         doc="centre of gravity ahead of the rotors' centre (FRD x)")
+    cg_y_m: float = spec(0.0, -0.2, 0.2, unit="m",
+                         doc="centre of gravity right of the rotors' centre (FRD y)")
 
     def __post_init__(self) -> None:
         super().__post_init__()

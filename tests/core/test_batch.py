@@ -193,3 +193,21 @@ def test_a_vehicle_pushed_into_the_ground_is_a_crash_and_a_loss_of_control():
     s = b.stats()
     assert s.lost_control.tolist() == [False, True] and s.crashed.tolist() == [False, True]
     assert b.nan_rejects.tolist() == [0, 0]
+
+
+def test_a_centre_of_gravity_offset_is_the_plants_and_the_observer_holds_it():
+    """The true centre of gravity 2 cm ahead and 1 cm right of the rotors' centre: the rotors'
+    levers change in the plant's rotor block alone (the controller, its observers included,
+    keeps the model's), and the hover holds, the observer taking the weight's new moment."""
+    cfg = Config.from_dict({"smc": {"feedforward": "estimated"}})
+    truth = cfg.replace(airframe=cfg.airframe.replace(cg_x_m=0.02, cg_y_m=0.01))
+    b = Batch([cfg, cfg], pos_ned_m=[(0.0, 0.0, -10.0)] * 2, hovering=True, truths=[None, truth])
+    b.set_setpoints(pos_ned_m=[(0.0, 0.0, -10.0)] * 2)
+    b.step(400 * 10)
+    exact, shifted = b.vehicles[0].c, b.vehicles[1].c
+    differ = set(np.flatnonzero(exact != shifted).tolist())
+    assert differ and differ <= set(range(L.C_ROTORS, L.C_ROTORS + L.R_SIZE))
+    assert np.array_equal(exact[L.C_M_ROTORS:L.C_M_ROTORS + L.R_SIZE],
+                          shifted[L.C_M_ROTORS:L.C_M_ROTORS + L.R_SIZE])
+    err = np.abs(b.pos_ned_m - np.array([0.0, 0.0, -10.0]))
+    assert np.all(err < 0.05), err

@@ -68,11 +68,13 @@ def test_rows_are_the_paper_scenarios_metrics_of_each_run(failure_prob):
 
 
 def test_the_same_rows_whatever_the_batching():
-    cp = Campaign.from_dict({**SHORT, "runs": 4, "spread": {"rotor_failure_prob": 0.5}})
+    cp = Campaign.from_dict({**SHORT, "runs": 4, "spread": {"rotor_failure_prob": 0.5,
+                                                            "cg_offset_m": 0.02}})
     together = montecarlo.fly(cp, "sta", [0, 1, 2, 3])
     apart = montecarlo.fly(cp, "sta", [2]) + montecarlo.fly(cp, "sta", [3, 0]) + montecarlo.fly(cp, "sta", [1])
     assert sorted(apart, key=lambda r: r["run"]) == together
     assert any(r["failed_rotor"] >= 0 for r in together)
+    assert all(0.0 <= r["cg_offset_m"] <= 0.02 for r in together) and any(r["cg_offset_m"] > 0 for r in together)
     assert all(math.isfinite(r["alt_rms_m"]) for r in together)
 
 

@@ -41,6 +41,7 @@ from mavhexa.core.flight.layout import (
     C_KDM,
     C_KR,
     C_LAW,
+    C_M_ROTORS,
     C_MASS,
     C_MIN_UP,
     C_MODEL,
@@ -174,7 +175,7 @@ def observe(st, c, dt, ri):
         for i in range(14):
             st[S_OBS + i] = 0.0
         return
-    thrust, m_p, m_q, m_r = rotor_wrench(st, K_OMEGA, c)
+    thrust, m_p, m_q, m_r = rotor_wrench(st, K_OMEGA, c, C_M_ROTORS)  # by the model's rotors
     qw, qx, qy, qz = st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2], st[K_QUAT + 3]
     tm = thrust / c[C_MASS]
     v0, v1, v2 = st[K_VEL], st[K_VEL + 1], st[K_VEL + 2]

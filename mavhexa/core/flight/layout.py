@@ -127,18 +127,21 @@ SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks
 # ------------------------------------------------------------------ the constants buffer
 # The plant's own values (1/mass, drag/mass, inertia, damping and the rotors': P_* and the
 # rest that only the plant reads) may differ from the controller's model of them (mass,
-# drag/mass, inertia, damping: what the laws, observers and mixer assume): a vehicle flown
-# with a model error. Without one they are equal.
+# drag/mass, inertia, damping, and the rotors' wrench (C_M_ROTORS): what the laws, observers
+# and mixer assume): a vehicle flown with a model error. Without one they are equal. A rotor
+# block is kT, then each rotor's roll, pitch and yaw coefficients (R_* offsets).
+R_KT, R_ROLL, R_PITCH, R_YAW, R_SIZE = offsets(("kT", 1), ("roll k", MOTORS_MAX),
+                                               ("pitch k", MOTORS_MAX), ("yaw k", MOTORS_MAX))
 (C_MODEL, C_RK2, C_CONTROLLER, C_SWITCH, C_FF, C_N, C_NX, C_MASS, C_GRAV, C_INV_M, C_KDM,
- C_J, C_KR, C_P_KDM, C_P_J, C_P_KR, C_JR, C_INV_TAU, C_KT, C_W_LO, C_W_HI, C_ROLL_K,
- C_PITCH_K, C_YAW_K, C_SPIN, C_B, C_DAMP_J, C_MIN_UP, C_TAN_TILT, C_COS_TILT, C_OBS_GAIN,
+ C_J, C_KR, C_P_KDM, C_P_J, C_P_KR, C_JR, C_INV_TAU, C_W_LO, C_W_HI, C_ROTORS, C_M_ROTORS,
+ C_SPIN, C_B, C_DAMP_J, C_MIN_UP, C_TAN_TILT, C_COS_TILT, C_OBS_GAIN,
  C_LAW, C_GAINS, C_PID, C_SHAPERS, C_FILT_W, C_THRUST_MAX, C_FAILED, C_MIXER, C_SIZE) = offsets(
     ("model", 1), ("rk2", 1), ("controller", 1), ("switching", 1), ("feedforward", 1),
     ("rotors", 1), ("state size", 1),
     ("mass", 1), ("gravity", 1), ("plant 1/mass", 1), ("drag/mass", 1), ("inertia", 3),
     ("damping", 1), ("plant drag/mass", 1), ("plant inertia", 3), ("plant damping", 1),
-    ("rotor inertia", 1), ("1/tau", 1), ("kT", 1), ("omega lo", 1),
-    ("omega hi", 1), ("roll k", MOTORS_MAX), ("pitch k", MOTORS_MAX), ("yaw k", MOTORS_MAX),
+    ("rotor inertia", 1), ("1/tau", 1), ("omega lo", 1), ("omega hi", 1),
+    ("plant rotors", R_SIZE), ("model rotors", R_SIZE),
     ("spin", MOTORS_MAX), ("paper b", 3), ("paper -damping/J", 3), ("min up", 1),
     ("tan tilt", 1), ("cos tilt", 1), ("observer gains", 2),
     ("laws", 6),  # x y z roll pitch yaw: Law
@@ -146,6 +149,7 @@ SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks
     ("pid", 24),  # see P_* below
     ("shapers", 20),  # x y z yaw: (k, rate lo, rate hi, accel max, linear)
     ("filter w", 1), ("thrust max", 1), ("failed", MOTORS_MAX), ("mixer", M_SIZE))
+C_KT, C_ROLL_K, C_PITCH_K, C_YAW_K = (C_ROTORS + o for o in (R_KT, R_ROLL, R_PITCH, R_YAW))
 GAIN_STRIDE = 5
 # the PID block: position P, velocity PID, angle P, rate PID, velocity limits
 (P_POS_XY, P_POS_Z, P_VEL_XY, P_VEL_Z, P_ANGLE_RP, P_ANGLE_YAW, P_RATE_RP, P_RATE_YAW, P_VMAX_XY,

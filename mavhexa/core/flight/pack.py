@@ -28,8 +28,8 @@ from mavhexa.core.flight.layout import (
     C_JR,
     C_KDM,
     C_KR,
-    C_KT,
     C_LAW,
+    C_M_ROTORS,
     C_MASS,
     C_MIN_UP,
     C_MIXER,
@@ -41,9 +41,8 @@ from mavhexa.core.flight.layout import (
     C_P_KDM,
     C_P_KR,
     C_PID,
-    C_PITCH_K,
     C_RK2,
-    C_ROLL_K,
+    C_ROTORS,
     C_SHAPERS,
     C_SIZE,
     C_SPIN,
@@ -52,7 +51,6 @@ from mavhexa.core.flight.layout import (
     C_THRUST_MAX,
     C_W_HI,
     C_W_LO,
-    C_YAW_K,
     F_GROUND,
     GAIN_STRIDE,
     MOTORS_MAX,
@@ -66,6 +64,10 @@ from mavhexa.core.flight.layout import (
     P_VEL_Z,
     P_VMAX_XY,
     P_VMAX_Z,
+    R_KT,
+    R_PITCH,
+    R_ROLL,
+    R_YAW,
     S_SIZE,
     S_X,
     Controller,
@@ -86,6 +88,18 @@ AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 def state_size(model: Model, n_rotors: int) -> int:
     """Entries of the plant state: full 13 + n, paper 12 + n."""
     return (12 if model == Model.PAPER else 13) + n_rotors
+
+
+def rotor_block(c: np.ndarray, k: int, airframe, motors) -> None:
+    """A rotor block at c[k]: kT, each rotor's roll and pitch lever (about the centre of
+    gravity) times kT, its yaw torque coefficient (R_* offsets)."""
+    kt, kq = airframe.kt_n_per_rad2_s2, airframe.kq_nm_per_rad2_s2
+    c[k + R_KT] = kt
+    for i, m in enumerate(motors):
+        x, y = m.position_frd_m(airframe.arm_m)
+        x, y = x - airframe.cg_x_m, y - airframe.cg_y_m  # the arm about the centre of gravity
+        c[k + R_ROLL + i], c[k + R_PITCH + i] = -y * kt, x * kt
+        c[k + R_YAW + i] = m.spin * kq
 
 
 def constants(config: Config, failed=(), reallocate: bool = True,
@@ -122,12 +136,10 @@ def constants(config: Config, failed=(), reallocate: bool = True,
     jx, jy, jz = c[C_P_J:C_P_J + 3] = ta.inertia_kg_m2
     c[C_P_KR], c[C_JR] = ta.damping_nm_s_rad, trotor.inertia_kg_m2
     c[C_INV_TAU] = 1.0 / trotor.time_constant_s
-    tkt, tkq = ta.kt_n_per_rad2_s2, ta.kq_nm_per_rad2_s2
-    c[C_KT] = tkt
+    rotor_block(c, C_ROTORS, ta, motors)  # the rotors the plant has
+    rotor_block(c, C_M_ROTORS, a, motors)  # the controller's model of them
     for i, m in enumerate(motors):
-        x, y = m.position_frd_m(ta.arm_m)
-        c[C_ROLL_K + i], c[C_PITCH_K + i] = -y * tkt, x * tkt
-        c[C_YAW_K + i], c[C_SPIN + i] = m.spin * tkq, float(m.spin)
+        c[C_SPIN + i] = float(m.spin)
         c[C_FAILED + i] = float(i in failed)
     c[C_B:C_B + 3] = ((jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz)
     kr = ta.damping_nm_s_rad

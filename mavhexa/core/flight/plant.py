@@ -41,20 +41,17 @@ from mavhexa.core.flight.layout import (
     C_INV_M,
     C_INV_TAU,
     C_JR,
-    C_KT,
     C_MODEL,
     C_N,
     C_NX,
     C_P_J,
     C_P_KDM,
     C_P_KR,
-    C_PITCH_K,
     C_RK2,
-    C_ROLL_K,
+    C_ROTORS,
     C_SPIN,
     C_W_HI,
     C_W_LO,
-    C_YAW_K,
     F_GROUND,
     K_EUL,
     K_EUL_RATE,
@@ -62,6 +59,10 @@ from mavhexa.core.flight.layout import (
     K_POS,
     K_QUAT,
     K_RATE,
+    R_KT,
+    R_PITCH,
+    R_ROLL,
+    R_YAW,
     S_CLIP,
     S_CMD,
     S_ENV,
@@ -96,16 +97,17 @@ def bound_rates(x, i):
 
 
 @kernel
-def rotor_wrench(w, at, c):
-    """(thrust N, roll, pitch, yaw N m) of the rotor speeds w[at:at+n] (rad/s), body frame."""
+def rotor_wrench(w, at, c, k=C_ROTORS):
+    """(thrust N, roll, pitch, yaw N m) of the rotor speeds w[at:at+n] (rad/s), body frame, by
+    the rotor block at c[k] (the plant's; C_M_ROTORS: the controller's model of it)."""
     t, r, p, y = 0.0, 0.0, 0.0, 0.0
     for i in range(int(c[C_N])):
         w2 = w[at + i] * w[at + i]
         t += w2
-        r += c[C_ROLL_K + i] * w2
-        p += c[C_PITCH_K + i] * w2
-        y += c[C_YAW_K + i] * w2
-    return c[C_KT] * t, r, p, y
+        r += c[k + R_ROLL + i] * w2
+        p += c[k + R_PITCH + i] * w2
+        y += c[k + R_YAW + i] * w2
+    return c[k + R_KT] * t, r, p, y
 
 
 @kernel
@@ -159,7 +161,7 @@ def deriv_full(st, x, dx, c):
         st[dx + 13 + i] = dw
         w_r += c[C_SPIN + i] * w
         dw_r += c[C_SPIN + i] * dw
-    thrust, m_p, m_q, m_r = rotor_wrench(st, x + 13, c)
+    thrust, m_p, m_q, m_r = rotor_wrench(st, x + 13, c, C_ROTORS)
     c13, c23 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
     c33 = 1 - 2 * (qx * qx + qy * qy)
     e = S_ENV + 6
@@ -217,7 +219,7 @@ def stage(st, out, x, h, k, n):
 def integrate(st, c, dt):
     """One RK4 or RK2 (Heun, the paper's) step of the plant state into the x_new block."""
     n = int(c[C_NX])
-    thrust, m_p, m_q, m_r = rotor_wrench(st, S_CLIP, c)  # the paper model's held wrench
+    thrust, m_p, m_q, m_r = rotor_wrench(st, S_CLIP, c, C_ROTORS)  # the paper model's held wrench
     deriv(st, S_X, S_K1, c, thrust, m_p, m_q, m_r)
     if c[C_RK2] != 0.0:
         stage(st, S_XT, S_X, dt, S_K1, n)
