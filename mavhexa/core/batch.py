@@ -32,7 +32,7 @@ import numpy as np
 
 from mavhexa.core.flight import jit, stats
 from mavhexa.core.flight import layout as L
-from mavhexa.core.flight.tick import run_batch, run_rows, run_ticks
+from mavhexa.core.flight.tick import run_batch, run_rows
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.params import Config
 from mavhexa.core.vehicle import Vehicle
@@ -84,16 +84,13 @@ class Batch:
         if not len(seeds) == len(pos) == len(yaw) == len(hover) == n:
             raise ValueError("configs, seeds, pos_ned_m, yaw_rad and hovering must have one entry "
                              "per vehicle")
-        self.dt_s = 1.0 / configs[0].sim.rate_hz if dt_s is None else float(dt_s)
         truths = [None] * n if truths is None else list(truths)
         if len(truths) != n:
             raise ValueError("truths must have one entry per vehicle")
-        self.vehicles = [Vehicle(cfg, tuple(p), y, h, t)
-                         for cfg, p, y, h, t in zip(configs, pos, yaw, hover, truths)]
-        self.envs = [Environment(cfg.environment, np.random.default_rng(s))
-                     for cfg, s in zip(configs, seeds)]
-        self.armed = np.zeros(n)
-        self._stack()
+        self._begin([Vehicle(cfg, tuple(p), y, h, t)
+                     for cfg, p, y, h, t in zip(configs, pos, yaw, hover, truths)],
+                    [Environment(cfg.environment, np.random.default_rng(s))
+                     for cfg, s in zip(configs, seeds)], dt_s)
 
     @classmethod
     def of(cls, vehicles: Sequence[Vehicle], envs: Sequence[Environment],
@@ -103,11 +100,15 @@ class Batch:
         if not vehicles or len(vehicles) != len(envs):
             raise ValueError("one environment per vehicle, and at least one vehicle")
         batch = cls.__new__(cls)
-        batch.dt_s = 1.0 / vehicles[0].config.sim.rate_hz if dt_s is None else float(dt_s)
-        batch.vehicles, batch.envs = list(vehicles), list(envs)
-        batch.armed = np.zeros(len(vehicles))
-        batch._stack()
+        batch._begin(vehicles, envs, dt_s)
         return batch
+
+    def _begin(self, vehicles: Sequence[Vehicle], envs: Sequence[Environment],
+               dt_s: float | None) -> None:
+        self.dt_s = 1.0 / vehicles[0].config.sim.rate_hz if dt_s is None else float(dt_s)
+        self.vehicles, self.envs = list(vehicles), list(envs)
+        self.armed = np.zeros(len(self.vehicles))
+        self._stack()
 
     def _stack(self) -> None:
         """Stack the vehicles' buffers as rows, and point each vehicle at its rows (plain
@@ -132,8 +133,9 @@ class Batch:
                 v is h[0] and v.st is h[1] and v.c is h[2] and e is h[3] and e.es is h[4]
                 and e.ec is h[5] for v, e, h in zip(vehicles, envs, held)):
             return
+        if len(vehicles) != len(self.vehicles):
+            self.armed = np.zeros(len(vehicles))
         self.vehicles, self.envs = list(vehicles), list(envs)
-        self.armed = np.resize(self.armed, len(self.vehicles))
         self._stack()
 
     def load(self, k: int, setpoint) -> None:
@@ -228,9 +230,8 @@ class Batch:
                 for _ in range(n):
                     v.advance(self.dt_s, bool(a), e)
             return
-        if len(self) == 1:  # no parallel loop: its second thread would only wait
-            run_ticks(self.st[0], self.c[0], self.es[0], self.ec[0], self.envs[0].rng, self.dt_s,
-                      bool(self.armed[0]), int(todo[0]))
-        else:  # across the cores only when there is enough to share
-            run = run_batch if todo.sum() >= PARALLEL_MIN_STEPS else run_rows
-            run(self.st, self.c, self.es, self.ec, self._rngs, self.dt_s, self.armed, todo)
+        # across the cores only when there are two vehicles or more and enough work to share (a
+        # batch of one in the parallel loop has a second thread that only waits, spinning)
+        parallel = len(self) > 1 and todo.sum() >= PARALLEL_MIN_STEPS
+        (run_batch if parallel else run_rows)(self.st, self.c, self.es, self.ec, self._rngs,
+                                              self.dt_s, self.armed, todo)

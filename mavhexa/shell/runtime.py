@@ -299,14 +299,13 @@ class Runtime:
         unless the link is trusted) if the link has room (:meth:`UdpLink.admit`); until then it
         gets nothing."""
         self.stats.datagrams += 1
-        peer = (i, addr)
+        peer, trusted = (i, addr), link.trusts(addr)
         for k in self.owners[i]:
             session = self.sessions[k]
             if peer in session:
                 if session.receive_data(peer, data):
                     link.heard(addr, self._clock())
                 continue
-            trusted = link.trusts(addr)
             msgs = session.receive_stranger(data, trusted)
             if not msgs:
                 continue

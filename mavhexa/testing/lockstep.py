@@ -188,6 +188,5 @@ class LockstepSwarm:
             sim._receive()
 
     def advance(self, seconds: float) -> None:
-        """Step whole ticks for ``seconds`` of simulation time."""
-        for _ in range(max(0, int(round(seconds / self.dt_s)))):
-            self.step()
+        """Step whole ticks of every vehicle for ``seconds`` of simulation time."""
+        self.sims[0].advance(seconds)  # one of them steps them all

@@ -88,10 +88,12 @@ def accumulate(st, c, dt):
         st[S + ST_SQ_ALT] += alt * alt
         st[S + ST_SQ_YAW] += yaw * yaw
         st[S + ST_SQ_HORIZ] += horiz
-        if abs(alt) > st[S + ST_MAX_ALT]:
-            st[S + ST_MAX_ALT] = abs(alt)
-        if math.sqrt(horiz) > st[S + ST_MAX_HORIZ]:
-            st[S + ST_MAX_HORIZ] = math.sqrt(horiz)
+        alt_abs = abs(alt)
+        if alt_abs > st[S + ST_MAX_ALT]:
+            st[S + ST_MAX_ALT] = alt_abs
+        dist = math.sqrt(horiz)
+        if dist > st[S + ST_MAX_HORIZ]:
+            st[S + ST_MAX_HORIZ] = dist
     off = 0.0
     for i in range(3):
         e = st[S_SHAPER + 3 * i] - st[K_POS + i]
