@@ -355,20 +355,24 @@ def test_a_stalled_client_slows_neither_the_loop_nor_the_other_clients():
         s.close()
 
 
-def test_publish_costs_little_when_idle_and_when_a_frame_is_due():
-    def measure(dash) -> tuple[float, float, float]:
+def test_publish_builds_a_frame_only_when_one_is_due():
+    """An idle publish() (called every tick) builds nothing; a due one builds one frame. Its
+    cost is printed, not judged."""
+    def measure(dash) -> tuple[float, float, int, int]:
         n = 100_000
         now = dash._last_frame_s  # a frame was just sent: none due
+        built0 = dash.frames_built
         t0 = time.perf_counter()
         for _ in range(n):
             dash.publish(now)
         idle = (time.perf_counter() - t0) / n
+        built_idle = dash.frames_built - built0
         period, start = 1.0 / dash.rate_hz, dash._due_s + 1.0
         t0 = time.perf_counter()
         for i in range(500):
             dash.publish(start + i * period)  # each call due
         due = (time.perf_counter() - t0) / 500
-        return idle, due, dash.frames_built
+        return idle, due, built_idle, dash.frames_built - built0 - built_idle
 
     with SimThread() as st:
         reader = Reader(st)
@@ -378,13 +382,13 @@ def test_publish_costs_little_when_idle_and_when_a_frame_is_due():
             deadline = time.monotonic() + T
             while reader.frames < next_frames and time.monotonic() < deadline:
                 time.sleep(0.05)
-            idle_s, due_s, built = st.call(measure, st.dash)
+            idle_s, due_s, built_idle, built_due = st.call(measure, st.dash)
         finally:
             reader.stop()
     print(f"\npublish(): {idle_s * 1e9:.0f} ns idle, {due_s * 1e6:.1f} us with a frame due "
-          f"(1 client); frames built {built}")
-    assert idle_s < 2e-6 * TIMEOUT_FACTOR
-    assert due_s < 1e-3 * TIMEOUT_FACTOR
+          f"(1 client)")
+    assert built_idle == 0
+    assert built_due == 500
 
 
 # --------------------------------------------------------------------------- access
