@@ -9,6 +9,10 @@ A campaign is a TOML file (every key optional)::
     # the set points: (t s, north m, east m, altitude m, yaw deg) from t = 0 (default: the paper's)
     schedule = [[0, 0, 0, 10, 0], [15, 0, 0, 10, 45], [25, 0, 0, 12, 45], [32, 3, 0, 12, 45],
                 [40, 3, 3, 12, 45], [50, 3, 3, 10, 0]]
+    # or, instead of a schedule: a mission the autopilot flies in AUTO from the ground, in at most
+    # `seconds` (a QGC .plan or QGC WPL 110 file, relative to this file; it must start with a
+    # takeoff)
+    mission = "survey.plan"
     [config.tuned]             # a configuration of its own: the tables of mavhexa --config
     smc = { z = { k = 2.0 } }
     [spread]
@@ -30,17 +34,25 @@ flies the same draw (common random numbers, so configurations are compared on th
 weather and the same airframes). A run's row is therefore the same whatever the batching, the
 order or the number of workers. The model error is the plant's: the controller flies the
 nominal airframe it is configured with (``Vehicle(truth=...)``).
+
+A mission campaign flies each run on a whole autopilot (its modes, mission runner and
+failsafes, stepped together as a :class:`~mavhexa.core.fleet.Fleet`), started as a ground
+station starts an ArduCopter mission: GUIDED, arm, AUTO, MISSION_START.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as M
 
 from ground_tools.paper_scenario import CONFIGS, DISTURBANCES, SCHEDULE, build_config
+from mavhexa.core.autopilot.missions import NAV_COMMANDS, ItemRefused, MissionItem, check_item
+from mavhexa.core.autopilot.autopilot import DEFAULT_HOME
 from mavhexa.core.params import Config, ConfigError, Params, spec
 
 
@@ -75,6 +87,9 @@ class Campaign(Params):
     schedule: tuple[tuple[float, float, float, float, float], ...] = SCHEDULE
     #: configurations of the campaign's own: (name, config tables as ``mavhexa --config`` takes)
     tables: tuple[tuple[str, dict], ...] = ()
+    #: a mission (items 1..n) to fly instead of the schedule, from ``mission_home``
+    mission: tuple[MissionItem, ...] = ()
+    mission_home: tuple[float, float, float] = DEFAULT_HOME[:3]  # lat, lon deg, alt m AMSL
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -83,6 +98,7 @@ class Campaign(Params):
         if not self.configs or any(c not in known for c in self.configs):
             raise ConfigError(f"configs = {list(self.configs)!r}: each must be one of {', '.join(known)}")
         check_schedule(self.schedule)
+        check_mission(self.mission)
 
     def table(self, name: str) -> dict[str, Any]:
         """Configuration ``name``'s tables (before its draw's environment)."""
@@ -104,6 +120,11 @@ class Campaign(Params):
                                     or not all(isinstance(c, str) for c in configs)):
             raise ConfigError(f"{prefix}configs must be a list of configuration names")
         schedule = data.pop("schedule", None)
+        mission = data.pop("mission", None)
+        if mission is not None and schedule is not None:
+            raise ConfigError(f"{prefix}mission and schedule exclude each other: give one")
+        if mission is not None and not isinstance(mission, MissionPlan):
+            raise ConfigError(f"{prefix}mission must name a mission file (.plan or QGC WPL 110)")
         tables = data.pop("config", None)
         if tables is not None and (not isinstance(tables, dict)
                                    or not all(isinstance(t, dict) for t in tables.values())):
@@ -121,7 +142,31 @@ class Campaign(Params):
             changes["schedule"] = schedule_of(schedule)
         if tables is not None:
             changes["tables"] = (*campaign.tables, *((n, t) for n, t in tables.items()))
+        if mission is not None:
+            changes.update(mission=mission.items, mission_home=mission.home or DEFAULT_HOME[:3],
+                           schedule=SCHEDULE)
         return campaign.replace(**changes) if changes else campaign
+
+
+class MissionPlan(NamedTuple):
+    """A mission file's contents, as the tools read it: its home (lat, lon deg, alt m AMSL; None
+    when the file has none) and its items 1..n."""
+
+    home: tuple[float, float, float] | None
+    items: tuple[MissionItem, ...]
+
+
+def check_mission(items: Sequence[MissionItem]) -> None:
+    """ConfigError unless every item can be flown (as an upload is checked) and, when there are
+    items, the first navigation item is a takeoff (the runs start on the ground)."""
+    for item in items:
+        try:
+            check_item(item)
+        except ItemRefused as exc:
+            raise ConfigError(f"mission item {item.seq}: {exc}") from None
+    nav = next((i.command for i in items if i.command in NAV_COMMANDS), None)
+    if items and nav != M.MAV_CMD_NAV_TAKEOFF:
+        raise ConfigError("mission: its first navigation item must be a takeoff (NAV_TAKEOFF)")
 
 
 def schedule_of(rows: Any) -> tuple[tuple[float, float, float, float, float], ...]:

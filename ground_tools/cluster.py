@@ -19,7 +19,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ground_tools.campaign import Campaign
+from ground_tools.campaign import Campaign, MissionPlan
+from mavhexa.core.autopilot.missions import MissionItem
 from mavhexa.core.params import Config, ConfigError
 from mavhexa.shell.configfile import read_toml
 
@@ -55,6 +56,8 @@ def add_campaign_args(parser: argparse.ArgumentParser, runs_flag: str = "--runs"
     parser.add_argument(runs_flag, dest="runs", type=int, metavar="N", help=runs_help)
     parser.add_argument("--seed", type=int, metavar="N", help=seed_help)
     parser.add_argument("--seconds", type=float, metavar="S", help="flight length (s)")
+    parser.add_argument("--mission", type=Path, metavar="FILE",
+                        help="fly this mission (.plan or QGC WPL 110) instead of the set points")
 
 
 def add_cluster_args(parser: argparse.ArgumentParser) -> None:
@@ -74,14 +77,33 @@ def campaign_of(args: argparse.Namespace, **keys: Any) -> Campaign:
     validated; ConfigError names the key (and the file, for the file's own keys)."""
     campaign = Campaign()
     if args.campaign is not None:
-        data = with_config_files(read_toml(args.campaign), args.campaign.parent)
         try:
+            data = with_files(read_toml(args.campaign), args.campaign.parent)
             campaign = Campaign.from_dict(data)
         except ConfigError as exc:
             raise ConfigError(f"{args.campaign}: {exc}") from None
-    options = {"runs": args.runs, "seed": args.seed, "seconds": args.seconds, **keys}
-    options = with_config_files({k: v for k, v in options.items() if v is not None}, Path.cwd())
+    options = {"runs": args.runs, "seed": args.seed, "seconds": args.seconds,
+               "mission": None if args.mission is None else str(args.mission), **keys}
+    options = with_files({k: v for k, v in options.items() if v is not None}, Path.cwd())
     return Campaign.from_dict(options, base=campaign)
+
+
+def with_files(data: dict[str, Any], where: Path) -> dict[str, Any]:
+    """``data`` with the files it names (relative to ``where``) read: each ``.toml``
+    configuration into its ``[config.NAME]`` table, and the ``mission`` file into a
+    :class:`~ground_tools.campaign.MissionPlan`."""
+    data = with_config_files(data, where)
+    name = data.get("mission")
+    if not isinstance(name, str):
+        return data
+    from ground_tools.missionfile import MissionFileError, load_mission
+
+    try:
+        plan = load_mission(where / name)
+    except MissionFileError as exc:
+        raise ConfigError(f"mission: {exc}") from None
+    items = tuple(MissionItem.from_message(m) for m in plan.items)
+    return {**data, "mission": MissionPlan(plan.home, items)}
 
 
 def with_config_files(data: dict[str, Any], where: Path) -> dict[str, Any]:
@@ -162,17 +184,17 @@ def one_core() -> None:
     numba.set_num_threads(1)
 
 
-def warm(names: Sequence[str]) -> None:
-    """Load what a task needs (the batch core from numba's cache, or its compile): one 5 s run of
-    each configuration."""
-    for name in names:
-        fly_chunk(Campaign(runs=1, seconds=5.0, configs=(name,)), name, [0])
+def warm(campaign: Campaign) -> None:
+    """Load what a task of ``campaign`` needs (the batch core from numba's cache, or its
+    compile): one 5 s run of each of its configurations."""
+    for name in campaign.configs:
+        fly_chunk(campaign.replace(runs=1, seconds=5.0), name, [0])
 
 
-def warm_workers(c: Any, names: Sequence[str]) -> None:
+def warm_workers(c: Any, campaign: Campaign) -> None:
     """:func:`warm` as a task on each worker connected now (a task, not ``Client.run``: a cold
     compile takes about 45 s, which must not block the worker's event loop)."""
-    c.gather([c.submit(warm, names, workers=[w], allow_other_workers=False, pure=False)
+    c.gather([c.submit(warm, campaign, workers=[w], allow_other_workers=False, pure=False)
               for w in c.nthreads()])
 
 
@@ -193,7 +215,12 @@ def submit(c: Any, campaign: Campaign, name: str, runs: Sequence[int], batch: in
 
 
 def steps_per_run(campaign: Campaign, name: str) -> int:
-    """Vehicle steps in one run of ``name``: seconds x its rate (Hz)."""
-    from ground_tools.paper_scenario import CONFIGS
+    """Vehicle steps in one run of ``name``: seconds x its rate (Hz) (at most, for a mission)."""
+    return round(campaign.seconds * Config.from_dict(campaign.table(name)).sim.rate_hz)
 
-    return round(campaign.seconds * Config.from_dict(CONFIGS[name]).sim.rate_hz)
+
+def steps_of(campaign: Campaign, row: dict) -> int:
+    """Vehicle steps run ``row`` flew: a mission's until it completed."""
+    full = steps_per_run(campaign, row["config"])
+    done = row.get("mission_s", math.nan)
+    return full if not math.isfinite(done) else min(full, round(done / campaign.seconds * full))

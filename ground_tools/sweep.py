@@ -1,16 +1,17 @@
-"""Fly a Monte Carlo campaign of the paper scenario on a Dask cluster; write its rows, a summary
-and figures.
+"""Fly a Monte Carlo campaign (the paper scenario, a set-point schedule or a mission) on a Dask
+cluster; write its rows, a summary and figures.
 
     python -m ground_tools.sweep [CAMPAIGN.toml] [--runs N] [--seed N] [--seconds S]
-        [--configs smc,sta] [--workers N | --scheduler tcp://HOST:8786] [--batch N] [--out DIR]
+        [--mission FILE] [--configs smc,sta] [--workers N | --scheduler tcp://HOST:8786] [--batch N] [--out DIR]
         [--no-figures] [--json]
 
 Every (configuration, chunk of runs) is one task, flown as one compiled batch on one core of a
 worker. Outputs in --out (default sweep-out/): runs.csv (one row per run, sorted by
 configuration then run; runs.parquet too when pyarrow is there), summary.json (also printed last
 on stdout with --json), cdf.png (each metric's distribution per configuration) and
-history_<config>.png (the first configuration's worst run by alt_rms_m beside its median run,
-flown again alone). The rows depend on the campaign alone, not on --workers or --batch.
+history_<config>.png (the first configuration's worst run by alt_rms_m, or by track_rms_m for
+a mission, beside its median run, flown again alone). The rows depend on the campaign alone,
+not on --workers or --batch.
 """
 
 from __future__ import annotations
@@ -34,8 +35,19 @@ from mavhexa.core.params import ConfigError
 #: the metrics summarised and drawn (a row's other metrics are summarised when present)
 METRICS = ("alt_rms_m", "yaw_rms_deg", "horiz_rms_m", "chattering")
 EXTRA_METRICS = ("saturation_frac", "alt_peak_m", "horiz_peak_m")
+#: a mission campaign's (``montecarlo.fly_mission``)
+MISSION_METRICS = ("track_rms_m", "track_peak_m", "mission_s", "chattering")
+MISSION_EXTRA_METRICS = ("saturation_frac",)
 LOG_SPAN = 30.0  # a CDF's axis is logarithmic when its values span more than this factor
-UNITS = {"alt_rms_m": "m", "yaw_rms_deg": "deg", "horiz_rms_m": "m", "chattering": "1/s"}
+UNITS = {"alt_rms_m": "m", "yaw_rms_deg": "deg", "horiz_rms_m": "m", "chattering": "1/s",
+         "track_rms_m": "m", "track_peak_m": "m", "mission_s": "s"}
+
+
+def metrics_of(rows: Sequence[dict]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(the metrics drawn, the others summarised) of these rows' kind of campaign."""
+    if "track_rms_m" in rows[0] and "alt_rms_m" not in rows[0]:
+        return MISSION_METRICS, MISSION_EXTRA_METRICS
+    return METRICS, EXTRA_METRICS
 
 
 class Progress:
@@ -82,14 +94,13 @@ def fly(c: Any, campaign: Campaign, batch: int, progress: Progress | None = None
     from distributed import as_completed
 
     rows: dict[tuple[str, int], dict] = {}
-    steps = {name: cluster.steps_per_run(campaign, name) for name in campaign.configs}
     futures = [f for name in campaign.configs
                for f in cluster.submit(c, campaign, name, range(campaign.runs), batch, overrides)]
     for _, chunk in as_completed(futures, with_results=True):
         new = [r for r in chunk if (r["config"], r["run"]) not in rows]
         rows.update(((r["config"], r["run"]), r) for r in chunk)
         if progress is not None:
-            progress.add(len(new), sum(steps[r["config"]] for r in new))
+            progress.add(len(new), sum(cluster.steps_of(campaign, r) for r in new))
     if progress is not None:
         progress.close()
     expected = {(name, k) for name in campaign.configs for k in range(campaign.runs)}
@@ -107,10 +118,12 @@ def finite(x: float) -> float | None:
 
 
 def stats(rows: Sequence[dict]) -> dict[str, Any]:
-    """p50, p95, p99 and max of each metric over ``rows`` (NaN runs left out), the fractions
-    of runs that lost control or crashed, and the count of runs."""
+    """p50, p95, p99 and max of each metric over ``rows`` (NaN runs left out: a mission that did
+    not complete has no mission_s), the fractions of runs that lost control or crashed (and,
+    for a mission, completed), and the count of runs."""
     out: dict[str, Any] = {"runs": len(rows)}
-    for m in METRICS + tuple(m for m in EXTRA_METRICS if m in rows[0]):
+    drawn, extra = metrics_of(rows)
+    for m in drawn + tuple(m for m in extra if m in rows[0]):
         v = np.array([r[m] for r in rows], dtype=float)
         v = v[np.isfinite(v)]
         q = np.percentile(v, [50, 95, 99]) if v.size else [math.nan] * 3
@@ -119,6 +132,8 @@ def stats(rows: Sequence[dict]) -> dict[str, Any]:
     out["lost_control_frac"] = sum(bool(r["lost_control"]) for r in rows) / len(rows)
     out["crashed_frac"] = sum(bool(r["crashed"]) for r in rows) / len(rows)
     out["nan_runs"] = sum(int(r["nan_rejects"]) > 0 for r in rows)
+    if "completed" in rows[0]:
+        out["completed_frac"] = sum(bool(r["completed"]) for r in rows) / len(rows)
     return out
 
 
@@ -161,7 +176,7 @@ def plot_cdfs(groups: dict[str, Sequence[dict]], path: Path, title: str) -> Path
     """One panel per metric: its empirical CDF over the runs, one line per group."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    for ax, m in zip(axes.flat, METRICS):
+    for ax, m in zip(axes.flat, metrics_of(next(iter(groups.values())))[0]):
         for label, rows in groups.items():
             v = np.array([r[m] for r in rows], dtype=float)
             ax.ecdf(v[np.isfinite(v)], label=label, color=COLOURS.get(label))
@@ -228,15 +243,57 @@ def plot_history(campaign: Campaign, name: str, rows: Sequence[dict], path: Path
     return path
 
 
+def plot_mission(campaign: Campaign, name: str, rows: Sequence[dict], path: Path) -> Path:
+    """The worst run of ``rows`` by track_rms_m beside its median run, each flown again alone
+    (``montecarlo.fly_mission``): the path flown over the reference from above, and the
+    distance to the reference (m) over time."""
+    from ground_tools import montecarlo
+
+    order = sorted(rows, key=lambda r: (r["track_rms_m"] if math.isfinite(r["track_rms_m"]) else math.inf,
+                                        r["run"]))
+    picks = (("worst", order[-1]), ("median", order[(len(order) - 1) // 2]))
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), gridspec_kw={"height_ratios": [2, 1]})
+    for col, (what, row) in enumerate(picks):
+        _, (track,) = montecarlo.fly_mission(campaign, name, [row["run"]], record=True)
+        top, bottom = axes[0, col], axes[1, col]
+        done = f"{row['mission_s']:.1f} s" if row["completed"] else f"not completed ({row['final_mode']})"
+        top.set_title(f"{name} {what}: run {row['run']}, track_rms_m {row['track_rms_m']:.4f}, {done}",
+                      fontsize=10)
+        top.plot(track.ref_ned_m[:, 1], track.ref_ned_m[:, 0], "--", lw=0.8, color="grey",
+                 label="reference")
+        top.plot(track.pos_ned_m[:, 1], track.pos_ned_m[:, 0], lw=1.0, label="flown")
+        top.set_xlabel("east (m)")
+        top.set_ylabel("north (m)")
+        top.set_aspect("equal", adjustable="datalim")
+        top.legend(fontsize=8)
+        err = np.linalg.norm(track.pos_ned_m - track.ref_ned_m, axis=1)
+        bottom.semilogy(track.t, np.maximum(err, 1e-5), lw=0.8)
+        bottom.set_ylim(1e-4, 20.0)
+        bottom.set_ylabel("distance to the reference (m)")
+        bottom.set_xlabel("time (s)")
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def table(summary: dict[str, Any]) -> str:
     """The summary's per-configuration figures as a text table (p50 / p95 / max)."""
     def cell(s: dict[str, Any], m: str) -> str:
         return " / ".join("-" if s[m][q] is None else f"{s[m][q]:.3g}" for q in ("p50", "p95", "max"))
 
-    lines = [f"{'config':<11}" + "".join(f"{m:>26}" for m in METRICS) + "   lost crashed"]
+    first = next(iter(summary["configs"].values()))
+    drawn = MISSION_METRICS if "completed_frac" in first else METRICS
+    done = "completed_frac" in first
+    lines = [f"{'config':<11}" + "".join(f"{m:>26}" for m in drawn) + "   lost crashed"
+             + (" completed" if done else "")]
     for name, s in summary["configs"].items():
-        lines.append(f"{name:<11}" + "".join(f"{cell(s, m):>26}" for m in METRICS)
-                     + f"  {s['lost_control_frac']:5.3f}   {s['crashed_frac']:5.3f}")
+        lines.append(f"{name:<11}" + "".join(f"{cell(s, m):>26}" for m in drawn)
+                     + f"  {s['lost_control_frac']:5.3f}   {s['crashed_frac']:5.3f}"
+                     + (f"     {s['completed_frac']:5.3f}" if done else ""))
     return "\n".join(lines)
 
 
@@ -259,13 +316,13 @@ def run_campaign(args: Any, campaign: Campaign) -> tuple[list[dict], dict[str, A
     """Fly ``campaign`` on the cluster the options name; (rows, what was measured)."""
     t0 = time.perf_counter()
     with cluster.client(args.workers, args.scheduler) as c:
-        cluster.warm_workers(c, campaign.configs)
+        cluster.warm_workers(c, campaign)
         started = time.perf_counter()
         workers = cluster.worker_count(c)
         batch = args.batch or cluster.default_batch(campaign.runs, len(campaign.configs), workers)
         rows = fly(c, campaign, batch, Progress(campaign.runs * len(campaign.configs)))
         wall = time.perf_counter() - started
-    steps = sum(campaign.runs * cluster.steps_per_run(campaign, name) for name in campaign.configs)
+    steps = sum(cluster.steps_of(campaign, r) for r in rows)
     return rows, {"runs": len(rows), "wall_s": wall, "cluster_start_s": started - t0,
                   "vehicle_steps": steps, "vehicle_steps_per_s": steps / wall,
                   "workers": workers, "batch": batch, "scheduler": args.scheduler}
@@ -295,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
         summary["paths"]["figures"] = [
             str(plot_cdfs(groups, args.out / "cdf.png",
                           f"{campaign.runs} runs per configuration, seed {campaign.seed}")),
-            str(plot_history(campaign, first, groups[first], args.out / f"history_{first}.png"))]
+            str((plot_mission if campaign.mission else plot_history)(
+                campaign, first, groups[first], args.out / f"history_{first}.png"))]
     text = json.dumps(summary, indent=2, allow_nan=False)
     (args.out / "summary.json").write_text(text + "\n")
     if args.json:

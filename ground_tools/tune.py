@@ -292,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         with cluster.client(args.workers, args.scheduler) as c:
-            cluster.warm_workers(c, [args.law])
+            cluster.warm_workers(c, campaign)
             workers = cluster.worker_count(c)
             batch = args.batch or cluster.default_batch(campaign.runs, args.parallel, workers)
             started = time.perf_counter()

@@ -55,6 +55,8 @@ class FlightStats(NamedTuple):
     horiz_rms_m: np.ndarray
     alt_peak_m: np.ndarray      # the largest |altitude error| held, m
     horiz_peak_m: np.ndarray    # the largest horizontal error held, m
+    track_rms_m: np.ndarray     # the distance to the shaped reference, off the ground
+    track_peak_m: np.ndarray    # its largest, m
     cmd_variation_rad_s: np.ndarray  # sum over ticks and rotors of |change of omega_cmd|
     saturated_frac: np.ndarray  # the fraction of ticks the mixer saturated
     lost_control: np.ndarray    # bool: off the shaped reference too far for too long
@@ -216,6 +218,8 @@ class Batch:
             yaw_rms_deg=np.sqrt(b[:, L.ST_SQ_YAW] / held),
             horiz_rms_m=np.sqrt(b[:, L.ST_SQ_HORIZ] / held),
             alt_peak_m=b[:, L.ST_MAX_ALT], horiz_peak_m=b[:, L.ST_MAX_HORIZ],
+            track_rms_m=np.sqrt(b[:, L.ST_SQ_TRACK] / np.maximum(b[:, L.ST_AIR], 1.0)),
+            track_peak_m=b[:, L.ST_MAX_TRACK],
             cmd_variation_rad_s=b[:, L.ST_CHATTER],
             saturated_frac=b[:, L.ST_SATURATED] / np.maximum(ticks, 1.0),
             lost_control=b[:, L.ST_LOST] != 0.0, crashed=b[:, L.ST_CRASHED] != 0.0)

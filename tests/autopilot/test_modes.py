@@ -112,6 +112,51 @@ def test_guided_landing_by_setpoint_then_disarm(gcs):
     assert not gcs.ap.modes.armed and "Landed" in gcs.texts()
 
 
+@pytest.mark.parametrize("how", ["LAND", "GUIDED climb"])
+def test_a_steady_climb_or_descent_keeps_the_rotor_commands_steady(gcs, how):
+    """The autopilot's carrot moves at its slow loop; the set point block goes on moving at
+    every tick in between, so the shaper sees a ramp, not 100 Hz steps (which rippled the
+    rotor commands by about 60 rad/s, tick to tick)."""
+    gcs.guided_takeoff(10.0)
+    gcs.run(3.0)
+    if how == "LAND":
+        gcs.command(MODE, 1, Mode.LAND)
+    else:
+        gcs.send(gcs.tx.set_position_target_local_ned_encode(
+            0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111000111, 0, 0, 0, 0, 0, -1.0, 0, 0, 0, 0, 0))
+    gcs.run(3.0)  # into the steady part
+    steps = []
+    prev = gcs.ap.signals().omega_cmd_rad_s
+    for _ in range(400):
+        gcs.run(1.0 / 400.0)
+        now = gcs.ap.signals().omega_cmd_rad_s
+        steps.append(max(abs(a - b) for a, b in zip(now, prev)))
+        prev = now
+    climb = gcs.ap.signals().kin.vel_ned_m_s[2]
+    assert (climb > 0.3) if how == "LAND" else (climb < -0.8)
+    assert max(steps) < 2.0, max(steps)
+
+
+def test_a_position_with_a_velocity_moves_on_at_it_until_the_velocity_times_out(gcs):
+    """ArduCopter's position-and-velocity target: the position moves on at the velocity; the
+    heading likewise at its rate; after 3 s without a repeat both hold where they got to."""
+    gcs.guided_takeoff(10.0)
+    gcs.send(gcs.tx.set_position_target_local_ned_encode(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b010111000000, 0, 0, -10.0, 0, 0, -1.0, 0, 0, 0,
+        0.0, 0.2))
+    gcs.run(2.0)
+    sp = gcs.ap.setpoint
+    assert sp.pos_ned_m[2] == pytest.approx(-12.0, abs=0.05) and sp.vel_ff_ned_m_s[2] == -1.0
+    assert sp.yaw_rad == pytest.approx(0.4, abs=0.02)
+    gcs.run(3.0)
+    held = gcs.ap.setpoint
+    assert held.pos_ned_m[2] == pytest.approx(-13.0, abs=0.05) and held.vel_ff_ned_m_s[2] == 0.0
+    assert held.yaw_rad == pytest.approx(0.6, abs=0.02) and held.yaw_rate_ff_rad_s == 0.0
+    gcs.run(2.0)
+    assert gcs.ap.setpoint.pos_ned_m[2] == held.pos_ned_m[2]
+    assert gcs.ap.signals().kin.pos_ned_m[2] == pytest.approx(-13.0, abs=0.1)
+
+
 def test_rtl_or_land_on_the_ground_disarms(gcs):
     gcs.command(MODE, 1, Mode.GUIDED)
     gcs.command(ARM, 1)

@@ -106,7 +106,8 @@ def test_a_config_file_named_by_the_campaign(tmp_path):
     from ground_tools import cluster
     (tmp_path / "tuned.toml").write_text("[smc.z]\nk = 2.5\n")
     (tmp_path / "c.toml").write_text('configs = ["smc", "tuned.toml"]\nruns = 3\n')
-    args = argparse.Namespace(campaign=tmp_path / "c.toml", runs=None, seed=None, seconds=None)
+    args = argparse.Namespace(campaign=tmp_path / "c.toml", runs=None, seed=None, seconds=None,
+                              mission=None)
     cp = cluster.campaign_of(args)
     assert cp.configs == ("smc", "tuned.toml") and cp.runs == 3
     assert cp.configs_of("tuned.toml", draw(cp, 0))[0].smc.z.k == 2.5

@@ -78,7 +78,7 @@ from mavhexa.core.link.signing import Signing, apply_setup_signing
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.model.motors import frame_name
 from mavhexa.core.model.rotors import max_thrust_n
-from mavhexa.core.params import Disturbance
+from mavhexa.core.params import Config, Disturbance
 from mavhexa.core.vehicle import Setpoint, Vehicle
 
 #: a swarm's telemetry schedules are spread over this much time (the period of a 10 Hz stream)
@@ -105,12 +105,17 @@ class Autopilot:
 
     ``phase``: ticks by which this vehicle's slow loop and telemetry schedule are shifted, so
     that the vehicles of a swarm do not all do that work on the same tick (0: the first tick).
+    ``truth``: the airframe and rotors the simulated vehicle really has, where the controller
+    assumes the parameters' (a campaign's model error; default: the parameters'). It is kept
+    across resets and parameter changes.
     """
 
     def __init__(self, tree: Tree | None = None, *, home: tuple[float, ...] = DEFAULT_HOME,
                  sysid: int = 1, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1, seed: int = 0,
-                 persist: Callable[[Tree], None] | None = None, phase: int = 0) -> None:
+                 persist: Callable[[Tree], None] | None = None, phase: int = 0,
+                 truth: Config | None = None) -> None:
         self._phase0 = int(phase)
+        self._truth = truth
         tree = Tree() if tree is None else tree
         self.tree = tree
         self.sysid, self.compid = sysid, compid
@@ -155,7 +160,7 @@ class Autopilot:
         tree = self.tree
         self.time_s = 0.0
         self.home, self.home_ned_m = self.origin, (0.0, 0.0, 0.0)
-        self.vehicle = Vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0)
+        self.vehicle = Vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0, truth=self._truth)
         self.env = Environment(tree.config.environment, np.random.default_rng(self._seed))
         self.battery = Battery(tree.settings.battery)
         self.failsafe = Failsafe(tree.settings.failsafe, tree.settings.battery)

@@ -56,6 +56,7 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from mavhexa.core.flight.guidance import LEASH_M, YAW_LEASH_RAD, carrot, yaw_carrot
 from mavhexa.core.frames import wrap_pi
 from mavhexa.core.model.rotors import max_thrust_n, thrust_n
 from mavhexa.core.params import Config, Params, spec
@@ -67,8 +68,6 @@ Notify = Callable[[int, str], None]
 LAND_DETECT_S = 1.0      # on the ground this long, with a target at the ground: landed
 TAKEOFF_DONE_M = 0.5     # takeoff is complete within this of the target altitude
 TAKEOFF_MIN_M, TAKEOFF_MAX_M = 0.5, 1000.0  # takeoff altitudes above home
-LEASH_M = 2.0            # a velocity carrot stays within this of the vehicle, per axis
-YAW_LEASH_RAD = 1.0      # and a yaw-rate carrot within this of the heading
 NEAR_GROUND_M = 0.5      # a target below this altitude means "on the ground"
 CLIMB_LIFTS_M_S = 0.1    # a GUIDED climb velocity above this lifts off, as a target in the air does
 LAND_FAST_ABOVE_M = 10.0  # LAND descends at the guidance speed limit above this height
@@ -187,10 +186,13 @@ class Target:
 
     def set_heading(self, yaw_rad: float | None, yaw_rate_rad_s: float | None,
                     current_yaw_rad: float) -> bool:
-        """A heading (rad, its rate as feed-forward), or a yaw rate (rad/s) alone: a carrot from
-        the current heading; neither keeps the target. True when a rate alone drives it."""
+        """A heading (rad; with a rate, turning on from there at it, as ArduCopter's angle-and-rate
+        yaw), or a yaw rate (rad/s) alone: a carrot from the current heading; neither keeps the
+        target. True when a rate drives it."""
         if yaw_rad is not None:
-            self.yaw_rad, self.yaw_rate_rad_s, self.yaw_carrot = wrap_pi(yaw_rad), yaw_rate_rad_s or 0.0, False
+            rate = yaw_rate_rad_s or 0.0
+            self.yaw_rad, self.yaw_rate_rad_s, self.yaw_carrot = wrap_pi(yaw_rad), rate, rate != 0.0
+            return rate != 0.0
         elif yaw_rate_rad_s is not None:
             if not self.yaw_carrot:
                 self.yaw_rad = current_yaw_rad
@@ -202,11 +204,10 @@ class Target:
         """Move the carrots by their velocities, keeping them on the leash."""
         for i in range(3):
             if self.carrot[i]:
-                p = self.pos_ned_m[i] + self.vel_ned_m_s[i] * dt_s
-                self.pos_ned_m[i] = min(max(p, pos_ned_m[i] - LEASH_M), pos_ned_m[i] + LEASH_M)
+                self.pos_ned_m[i] = carrot(self.pos_ned_m[i], self.vel_ned_m_s[i], dt_s,
+                                           pos_ned_m[i], LEASH_M)
         if self.yaw_carrot:
-            err = wrap_pi(self.yaw_rad + self.yaw_rate_rad_s * dt_s - yaw_rad)
-            self.yaw_rad = wrap_pi(yaw_rad + min(max(err, -YAW_LEASH_RAD), YAW_LEASH_RAD))
+            self.yaw_rad = yaw_carrot(self.yaw_rad, self.yaw_rate_rad_s, dt_s, yaw_rad, YAW_LEASH_RAD)
 
     def setpoint(self) -> Setpoint:
         return Setpoint((self.pos_ned_m[0], self.pos_ned_m[1], self.pos_ned_m[2]), self.yaw_rad,
@@ -397,8 +398,8 @@ class ModeMachine:
             t.hold(self._pos, self._yaw)
         for i in range(3):
             p, v = req.pos_ned_m[i], req.vel_ned_m_s[i]
-            if p is not None:
-                t.pos_ned_m[i], t.vel_ned_m_s[i], t.carrot[i] = p, (v or 0.0), False
+            if p is not None:  # with a velocity, the position moves at it (ArduCopter's pos-vel)
+                t.pos_ned_m[i], t.vel_ned_m_s[i], t.carrot[i] = p, (v or 0.0), bool(v)
             elif v is not None:
                 if not t.carrot[i]:
                     t.pos_ned_m[i] = self._pos[i]

@@ -8,6 +8,10 @@
 - :func:`shape_xy` runs north and east as one horizontal shaper: the same law on the distance,
   along the straight line to the target, its speed and acceleration limited as vectors, as
   ArduPilot's position controller does (a diagonal is flown straight, at the speed limit).
+- :func:`carrot` and :func:`yaw_carrot` move a set point by its feed-forward rate, on a leash
+  to the vehicle: the autopilot's velocity carrots at its slow loop, and the set point block
+  at every tick between two of them (as ArduCopter advances a position target by its velocity
+  target each loop), so that a moving target reaches the shaper as a ramp, not as steps.
 - :func:`attitude_filter` is the critically damped second-order command filter of the roll and
   pitch set points; it gives the inner loop their rates and accelerations. It is discretised
   exactly, so it is stable at any step (0.05 s too).
@@ -23,6 +27,8 @@ from mavhexa.core.flight.jit import kernel
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
+LEASH_M = 2.0          # a moving set point stays within this of the vehicle, per axis (m)
+YAW_LEASH_RAD = 1.0    # and a turning heading within this of the vehicle's (rad)
 
 
 @kernel
@@ -51,6 +57,18 @@ def approach_speed(dist, k, accel_max, linear):
     if dist <= linear:
         return k * dist
     return math.sqrt(2.0 * accel_max * (dist - 0.5 * linear))
+
+
+@kernel
+def carrot(value, rate, dt, here, leash):
+    """``value`` moved by ``rate`` for dt (s), kept within ``leash`` of ``here``."""
+    return clamp(value + rate * dt, here - leash, here + leash)
+
+
+@kernel
+def yaw_carrot(yaw, rate, dt, here, leash):
+    """Heading ``yaw`` turned by ``rate`` for dt (s), kept within ``leash`` of ``here`` (rad)."""
+    return wrap_pi(here + clamp(wrap_pi(yaw + rate * dt - here), -leash, leash))
 
 
 @kernel

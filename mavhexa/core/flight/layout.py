@@ -81,11 +81,12 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
 # relative offsets (mavhexa.core.flight.stats): on, the caller's hold flag and the
 # loss-of-control thresholds (m, s, s), then what is added up
 (ST_ON, ST_HOLD, ST_LOST_M, ST_LOST_S, ST_CRASH_S, ST_PRIMED, ST_TICKS, ST_HELD, ST_SQ_ALT,
- ST_SQ_YAW, ST_SQ_HORIZ, ST_MAX_ALT, ST_MAX_HORIZ, ST_CHATTER, ST_SATURATED, ST_OFF_S,
- ST_DOWN_S, ST_LOST, ST_CRASHED, ST_PREV, ST_SIZE) = offsets(
+ ST_SQ_YAW, ST_SQ_HORIZ, ST_MAX_ALT, ST_MAX_HORIZ, ST_AIR, ST_SQ_TRACK, ST_MAX_TRACK,
+ ST_CHATTER, ST_SATURATED, ST_OFF_S, ST_DOWN_S, ST_LOST, ST_CRASHED, ST_PREV, ST_SIZE) = offsets(
     ("on", 1), ("hold", 1), ("lost m", 1), ("lost s", 1), ("crash s", 1), ("primed", 1),
     ("ticks", 1), ("ticks held", 1), ("sum alt err^2 m^2", 1), ("sum yaw err^2 deg^2", 1),
     ("sum horizontal err^2 m^2", 1), ("peak |alt err| m", 1), ("peak horizontal err m", 1),
+    ("ticks off the ground", 1), ("sum err^2 to the shaped reference m^2", 1), ("peak err to the shaped reference m", 1),
     ("sum |d omega_cmd| rad/s", 1), ("ticks saturated", 1), ("off the reference s", 1),
     ("off and on the ground s", 1), ("lost control", 1), ("crashed", 1),
     ("previous omega_cmd", MOTORS_MAX))

@@ -8,6 +8,8 @@ the plant's step:
 - while the caller's *hold* flag is set (the windows where a set point should be held): the
   squared altitude, yaw (deg) and horizontal errors (m) against the set point block, their
   peaks, and the ticks held;
+- off the ground: the squared distance (m) to the shaped reference (the trajectory the
+  controller is given, whatever the set point), its peak, and the ticks;
 - always: the commanded rotor speeds' total variation (sum over ticks and rotors of
   |Δω_cmd|, rad/s), the ticks the mixer saturated, and the ticks counted;
 - loss of control, as the autopilot's failsafe judges it: the time the vehicle has been off its
@@ -29,6 +31,7 @@ from mavhexa.core.flight.layout import (
     S_CMD,
     S_SHAPER,
     S_SP,
+    ST_AIR,
     ST_CHATTER,
     ST_CRASH_S,
     ST_CRASHED,
@@ -40,6 +43,7 @@ from mavhexa.core.flight.layout import (
     ST_LOST_S,
     ST_MAX_ALT,
     ST_MAX_HORIZ,
+    ST_MAX_TRACK,
     ST_OFF_S,
     ST_ON,
     ST_PREV,
@@ -48,6 +52,7 @@ from mavhexa.core.flight.layout import (
     ST_SIZE,
     ST_SQ_ALT,
     ST_SQ_HORIZ,
+    ST_SQ_TRACK,
     ST_SQ_YAW,
     ST_TICKS,
 )
@@ -98,7 +103,13 @@ def accumulate(st, c, dt):
     for i in range(3):
         e = st[S_SHAPER + 3 * i] - st[K_POS + i]
         off += e * e
-    if math.sqrt(off) > st[S + ST_LOST_M]:
+    track = math.sqrt(off)
+    if st[F_GROUND] == 0.0:
+        st[S + ST_AIR] += 1.0
+        st[S + ST_SQ_TRACK] += off
+        if track > st[S + ST_MAX_TRACK]:
+            st[S + ST_MAX_TRACK] = track
+    if track > st[S + ST_LOST_M]:
         st[S + ST_OFF_S] += dt
         st[S + ST_DOWN_S] = st[S + ST_DOWN_S] + dt if st[F_GROUND] != 0.0 else 0.0
     else:

@@ -14,7 +14,7 @@ import numpy as np
 
 from mavhexa.core.flight import control, plant, stats
 from mavhexa.core.flight.environment import env_sample, refill
-from mavhexa.core.flight.guidance import shape, shape_xy
+from mavhexa.core.flight.guidance import LEASH_M, YAW_LEASH_RAD, carrot, shape, shape_xy, yaw_carrot
 from mavhexa.core.flight.jit import borrow, kernel, parallel_kernel, prange, standalone_kernel
 from mavhexa.core.flight.layout import (
     C_FAILED,
@@ -41,6 +41,9 @@ from mavhexa.core.flight.layout import (
     S_SP,
     S_STATS,
     SP_ATTITUDE,
+    SP_VEL_FF,
+    SP_YAW,
+    SP_YAW_RATE_FF,
     ST_ON,
 )
 from mavhexa.core.flight.mixer import mix
@@ -58,9 +61,16 @@ def hold_reference_here(st):
 
 @kernel
 def shape_reference(st, c, dt):
-    """Advance the reference towards the set point block: north and east together (or, when
-    the attitude is given, along with the vehicle, so that nothing winds up), then down and
-    yaw."""
+    """Move the set point block by its feed-forward rates (on the leash), then advance the
+    reference towards it: north and east together (or, when the attitude is given, along with
+    the vehicle, so that nothing winds up), then down and yaw."""
+    for i in range(3):
+        rate = st[S_SP + SP_VEL_FF + i]
+        if rate != 0.0:
+            st[S_SP + i] = carrot(st[S_SP + i], rate, dt, st[K_POS + i], LEASH_M)
+    rate = st[S_SP + SP_YAW_RATE_FF]
+    if rate != 0.0:
+        st[S_SP + SP_YAW] = yaw_carrot(st[S_SP + SP_YAW], rate, dt, st[K_EUL + 2], YAW_LEASH_RAD)
     k = C_SHAPERS
     if st[S_SP + SP_ATTITUDE] != 0.0:
         for i in range(2):
