@@ -139,8 +139,8 @@ def quiet() -> None:
 @contextmanager
 def client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """A Dask client: of ``scheduler`` (an address) when given, else of an embedded
-    ``LocalCluster`` of ``workers`` processes (default: one per core), one thread each, no
-    dashboard. Everything it started is closed on exit."""
+    ``LocalCluster`` of ``workers`` processes (default: one per core), one thread each, on
+    loopback, no dashboard. Everything it started is closed on exit."""
     from distributed import Client, LocalCluster
 
     quiet()
@@ -150,7 +150,9 @@ def client(workers: int | None = None, scheduler: str | None = None) -> Iterator
             yield c
         return
     with (LocalCluster(n_workers=workers or CORES, threads_per_worker=1, processes=True,
-                       dashboard_address=None, silence_logs=logging.ERROR) as cluster,
+                       host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                       # the scheduler's HTTP routes on a free loopback port, not 8787
+                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster,
           Client(cluster) as c):
         yield c
 

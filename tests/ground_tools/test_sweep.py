@@ -109,7 +109,8 @@ def dask_cluster(tmp_path_factory):
     address = f"tcp://127.0.0.1:{free_port()}"
     try:
         procs.start("scheduler", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                    "--port", address.rsplit(":", 1)[1], "--no-dashboard", ready="Scheduler at")
+                    "--port", address.rsplit(":", 1)[1], "--no-dashboard",
+                    "--dashboard-address", "127.0.0.1:0", ready="Scheduler at")
         for i in range(2):
             start_worker(procs, address, f"worker{i}")
         yield address, procs

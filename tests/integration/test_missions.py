@@ -225,7 +225,10 @@ def test_the_upload_handshake_asks_with_mission_request_and_takes_either_item(vp
                                        it.param3, it.param4, it.x * 1e-7, it.y * 1e-7, it.z)
         else:
             conn.mav.send(it)
-    assert asked == [("MISSION_REQUEST", s) for s in range(3)] and m.type == M.MAV_MISSION_ACCEPTED
+    # a request may be repeated (its timeout is in simulated time, here 10x faster than the
+    # wall clock of a loaded machine); each is a MISSION_REQUEST, item by item
+    assert {kind for kind, _ in asked} == {"MISSION_REQUEST"} and m.type == M.MAV_MISSION_ACCEPTED
+    assert [seq for i, (_, seq) in enumerate(asked) if i == 0 or asked[i - 1][1] != seq] == [0, 1, 2]
     got = download(conn)
     assert abs(got[2].x - items[2].x) <= (20 if legacy else 0) and got[2].z == 12
 
