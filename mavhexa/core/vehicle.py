@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mavhexa.core.flight import jit
+from mavhexa.core.flight import jit, nav
 from mavhexa.core.flight import layout as L
 from mavhexa.core.flight.mixer import MIX_SCALES, MIX_WRENCH
 from mavhexa.core.flight.pack import constants, initial_state, state_size
@@ -194,6 +194,7 @@ class Vehicle:
     def update_kinematics(self) -> None:
         """Recompute the named state after ``x`` was edited in place."""
         kinematics(self.st, self.c)
+        nav.view_truth(self.st)
         self._kin = None
 
     @property

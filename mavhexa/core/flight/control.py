@@ -52,13 +52,21 @@ from mavhexa.core.flight.layout import (
     C_THRUST_MAX,
     F_GROUND,
     GAIN_STRIDE,
-    K_EUL,
-    K_EUL_RATE,
     K_OMEGA,
-    K_POS,
     K_QUAT,
-    K_RATE,
-    K_VEL,
+    N_CP,
+    N_CR,
+    N_CY,
+    N_EUL,
+    N_EUL_RATE,
+    N_POS,
+    N_QUAT,
+    N_RATE,
+    N_SP,
+    N_SR,
+    N_SY,
+    N_TP,
+    N_VEL,
     O_ATT_RATE,
     O_ATT_SP,
     O_D_ACC,
@@ -94,13 +102,6 @@ from mavhexa.core.flight.layout import (
     SP_PITCH,
     SP_ROLL,
     SP_THRUST,
-    T_CP,
-    T_CR,
-    T_CY,
-    T_SP,
-    T_SR,
-    T_SY,
-    T_TP,
     Controller,
     Feedforward,
     Law,
@@ -120,7 +121,7 @@ def reset(st):
     (the shapers are the caller's)."""
     for i in range(2):
         f = S_FILTER + 3 * i
-        st[f], st[f + 1], st[f + 2] = st[K_EUL + i], 0.0, 0.0
+        st[f], st[f + 1], st[f + 2] = st[N_EUL + i], 0.0, 0.0
     for i in range(14):
         st[S_OBS + i] = 0.0
     for i in range(6):
@@ -141,7 +142,7 @@ def disturbance_truth(st, c):
     mn, me, md = st[e + 6], st[e + 7], st[e + 8]
     if c[C_MODEL] != PAPER:
         mn, me, md = body_moment_from_ned(st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2],
-                                          st[K_QUAT + 3], mn, me, md)
+                                          st[K_QUAT + 3], mn, me, md)  # the truth's attitude
     st[S_TRUTH + 3], st[S_TRUTH + 4], st[S_TRUTH + 5] = mn / c[C_J], me / c[C_J + 1], md / c[C_J + 2]
 
 
@@ -176,9 +177,9 @@ def observe(st, c, dt, ri):
             st[S_OBS + i] = 0.0
         return
     thrust, m_p, m_q, m_r = rotor_wrench(st, K_OMEGA, c, C_M_ROTORS)  # by the model's rotors
-    qw, qx, qy, qz = st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2], st[K_QUAT + 3]
+    qw, qx, qy, qz = st[N_QUAT], st[N_QUAT + 1], st[N_QUAT + 2], st[N_QUAT + 3]
     tm = thrust / c[C_MASS]
-    v0, v1, v2 = st[K_VEL], st[K_VEL + 1], st[K_VEL + 2]
+    v0, v1, v2 = st[N_VEL], st[N_VEL + 1], st[N_VEL + 2]
     k = c[C_KDM]
     observer(st, OBS_LIN, c[C_OBS_GAIN], v0, v1, v2,
              -tm * 2 * (qx * qz + qw * qy) - k * v0,
@@ -213,12 +214,12 @@ def tilt(st, c, dt):
     advanced towards its roll and pitch set points; a given attitude (within the tilt limit)
     and a given thrust (a fraction of the maximum, tilt-compensated) take their places."""
     thrust, roll_d, pitch_d = thrust_and_tilt(
-        st[S_ACC], st[S_ACC + 1], st[S_ACC + 2], st[T_CY], st[T_SY], st[T_CR], st[T_CP],
+        st[S_ACC], st[S_ACC + 1], st[S_ACC + 2], st[N_CY], st[N_SY], st[N_CR], st[N_CP],
         c[C_MASS], c[C_TAN_TILT], c[C_COS_TILT], c[C_MIN_UP])
     if st[S_SP + SP_ATTITUDE] != 0.0:
         roll_d, pitch_d = limit_tilt(st[S_SP + SP_ROLL], st[S_SP + SP_PITCH], c[C_COS_TILT])
         if st[S_SP + SP_THRUST] >= 0.0:
-            level = st[T_CR] * st[T_CP]
+            level = st[N_CR] * st[N_CP]
             level = c[C_COS_TILT] if c[C_COS_TILT] > level else level
             thrust = st[S_SP + SP_THRUST] * c[C_THRUST_MAX] / level
     w = c[C_FILT_W]
@@ -248,10 +249,10 @@ def attitude_error(st, axis):
     """(set point, its rate, its acceleration, error, error rate) of Euler axis 0..2; yaw's
     set point is the yaw reference, and its error is wrapped."""
     at = S_FILTER + 3 * axis if axis < 2 else S_SHAPER + 9
-    e = st[at] - st[K_EUL + axis]
+    e = st[at] - st[N_EUL + axis]
     if axis == 2:
         e = wrap_pi(e)
-    return st[at], st[at + 1], st[at + 2], e, st[at + 1] - st[K_EUL_RATE + axis]
+    return st[at], st[at + 1], st[at + 2], e, st[at + 1] - st[N_EUL_RATE + axis]
 
 
 @kernel
@@ -262,13 +263,13 @@ def moment(st, c, e0, e1, e2, paper, d_ang):
     Exact: dOmega = S^-1 (euler_acc - dS Omega), M = J (dOmega - d_ang) + Omega x J Omega
     + k_r Omega. With the paper's model, S = I and Omega is the Euler rate vector.
     """
-    ri = K_EUL_RATE if paper else K_RATE
+    ri = N_EUL_RATE if paper else N_RATE
     p, q, r = st[ri], st[ri + 1], st[ri + 2]
     if paper:
         dw0, dw1, dw2 = e0, e1, e2
     else:
-        dr, dp = st[K_EUL_RATE], st[K_EUL_RATE + 1]
-        sr, cr, cp, tp, sp = st[T_SR], st[T_CR], st[T_CP], st[T_TP], st[T_SP]
+        dr, dp = st[N_EUL_RATE], st[N_EUL_RATE + 1]
+        sr, cr, cp, tp, sp = st[N_SR], st[N_CR], st[N_CP], st[N_TP], st[N_SP]
         a_, b_ = sr * q + cr * r, cr * q - sr * r
         dw0, dw1, dw2 = body_rates_from_euler(
             cr, sr, cp, sp, e0 - (dr * b_ * tp + a_ * dp / (cp * cp)), e1 - -dr * a_,
@@ -286,7 +287,7 @@ def output(st, c, thrust):
     """The rest of the control block: thrust, U as the paper defines it (U_x, U_y, U_z the
     thrust acceleration NED, U_p, U_q, U_r = M / J), attitude set points, observer estimates."""
     o = S_OUT
-    cr, sr, cp, sp, cy, sy = st[T_CR], st[T_SR], st[T_CP], st[T_SP], st[T_CY], st[T_SY]
+    cr, sr, cp, sp, cy, sy = st[N_CR], st[N_SR], st[N_CP], st[N_SP], st[N_CY], st[N_SY]
     tm = thrust / c[C_MASS]
     st[o + O_THRUST] = thrust
     st[o + O_U_THRUST] = -tm * (cr * sp * cy + sr * sy)
@@ -310,8 +311,8 @@ def update_smc(st, c, dt, paper):
         d_acc, d_ang = S_TRUTH, S_TRUTH + 3
     for i in range(3):
         sh = S_SHAPER + 3 * i
-        a = sliding(st, c, i, st[sh] - st[K_POS + i], st[sh + 1] - st[K_VEL + i], st[sh + 2], dt)
-        st[S_ACC + i] = a + c[C_KDM] * st[K_VEL + i] - (st[d_acc + i] if d_acc >= 0 else 0.0)
+        a = sliding(st, c, i, st[sh] - st[N_POS + i], st[sh + 1] - st[N_VEL + i], st[sh + 2], dt)
+        st[S_ACC + i] = a + c[C_KDM] * st[N_VEL + i] - (st[d_acc + i] if d_acc >= 0 else 0.0)
     st[S_ACC + 2] -= c[C_GRAV]
     thrust = tilt(st, c, dt)
     for i in range(3):
@@ -338,8 +339,8 @@ def update_pid(st, c, dt, paper):
             st[S_PID + i] = 0.0
     g = C_PID
     for i in range(3):
-        e = st[S_SHAPER + 3 * i] - st[K_POS + i]
-        ref_vel, vel = st[S_SHAPER + 3 * i + 1], st[K_VEL + i]
+        e = st[S_SHAPER + 3 * i] - st[N_POS + i]
+        ref_vel, vel = st[S_SHAPER + 3 * i + 1], st[N_VEL + i]
         kp = c[g + P_POS_Z] if i == 2 else c[g + P_POS_XY]
         vmax = c[g + P_VMAX_Z] if i == 2 else c[g + P_VMAX_XY]
         v = g + (P_VEL_Z if i == 2 else P_VEL_XY)
@@ -350,11 +351,11 @@ def update_pid(st, c, dt, paper):
     st[S_ACC + 2] -= c[C_GRAV]
     thrust = tilt(st, c, dt)
     rd0, rd1, rd2 = rate_demand(st, c, 0), rate_demand(st, c, 1), rate_demand(st, c, 2)
-    ri = K_EUL_RATE
+    ri = N_EUL_RATE
     if not paper:
-        rd0, rd1, rd2 = body_rates_from_euler(st[T_CR], st[T_SR], st[T_CP], st[T_SP], rd0, rd1,
+        rd0, rd1, rd2 = body_rates_from_euler(st[N_CR], st[N_SR], st[N_CP], st[N_SP], rd0, rd1,
                                               rd2)
-        ri = K_RATE
+        ri = N_RATE
     for i in range(3):
         v = g + (P_RATE_YAW if i == 2 else P_RATE_RP)
         acc = laws.pid((rd0 if i == 0 else rd1 if i == 1 else rd2) - st[ri + i], dt, c[v],
@@ -367,7 +368,7 @@ def update_pid(st, c, dt, paper):
 def update(st, c, dt):
     """One control step of dt (s) from the kin, shaper and truth blocks into the control block."""
     paper = c[C_MODEL] == PAPER
-    observe(st, c, dt, K_EUL_RATE if paper else K_RATE)
+    observe(st, c, dt, N_EUL_RATE if paper else N_RATE)
     if c[C_CONTROLLER] == PID:
         update_pid(st, c, dt, paper)
     else:

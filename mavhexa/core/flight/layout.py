@@ -93,7 +93,7 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
 
 # ------------------------------------------------------------------ the state buffer
 (S_X, S_XN, S_XT, S_K1, S_K2, S_K3, S_K4, S_KIN, S_SHAPER, S_OUT, S_MIX, S_CMD, S_TRUTH,
- S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_STATS, S_SCRATCH,
+ S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_STATS, S_NAV, S_SCRATCH,
  S_SIZE) = offsets(
     ("x", X_MAX),  # the plant state (full model 13 + n, paper 12 + n)
     ("x_new", X_MAX), ("x_tmp", X_MAX), ("k1", X_MAX), ("k2", X_MAX), ("k3", X_MAX),
@@ -116,11 +116,17 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("acc", 3),  # scratch: the outer then the inner loop's accelerations
     ("flags", 5),  # on ground, armed, time s, NaN rejects, mixer saturated
     ("stats", ST_SIZE),  # see ST_* above
+    # what the controller flies on (mavhexa.core.flight.nav): the kin block's first six
+    # fields and its trig, of the truth or of the estimate
+    ("nav", 19 + 7),
     ("mixer scratch", MIX_SCRATCH))
 K_POS, K_VEL, K_QUAT, K_EUL, K_RATE, K_EUL_RATE, K_OMEGA = (S_KIN + i
                                                            for i in (0, 3, 6, 10, 13, 16, 19))
 K_TRIG = K_OMEGA + MOTORS_MAX  # cos, sin of roll; cos, sin, tan of pitch; cos, sin of yaw
 T_CR, T_SR, T_CP, T_SP, T_TP, T_CY, T_SY = (K_TRIG + i for i in range(7))
+N_POS, N_VEL, N_QUAT, N_EUL, N_RATE, N_EUL_RATE, N_TRIG = (S_NAV + i
+                                                           for i in (0, 3, 6, 10, 13, 16, 19))
+N_CR, N_SR, N_CP, N_SP, N_TP, N_CY, N_SY = (N_TRIG + i for i in range(7))
 F_GROUND, F_ARMED, F_TIME, F_NAN, F_SATURATED = (S_FLAGS + i for i in range(5))
 OBS_LIN, OBS_ANG = S_OBS, S_OBS + 7
 SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks

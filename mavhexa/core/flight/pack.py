@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from mavhexa.core.flight import plant
+from mavhexa.core.flight import nav, plant
 from mavhexa.core.flight.layout import (
     C_B,
     C_CONTROLLER,
@@ -189,5 +189,6 @@ def initial_state(c, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0, omega_rad_
         st[x0 + i] = float(omega_rad_s)
     st[F_GROUND] = 1.0 if on_ground else 0.0
     plant.kinematics(st, c)
+    nav.view_truth(st)
     hold_reference_here(st)
     return st

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavhexa.core.flight import control, plant, stats
+from mavhexa.core.flight import control, nav, plant, stats
 from mavhexa.core.flight.environment import env_sample, refill
 from mavhexa.core.flight.guidance import LEASH_M, YAW_LEASH_RAD, carrot, shape, shape_xy, yaw_carrot
 from mavhexa.core.flight.jit import borrow, kernel, parallel_kernel, prange, standalone_kernel
@@ -25,9 +25,11 @@ from mavhexa.core.flight.layout import (
     F_NAN,
     F_SATURATED,
     F_TIME,
-    K_EUL,
     K_POS,
     K_VEL,
+    N_EUL,
+    N_POS,
+    N_VEL,
     NAN_REJECT,
     NEED_NOISE,
     O_MOMENT,
@@ -54,7 +56,7 @@ def hold_reference_here(st):
     """Shapers at the current position and heading, the controller reset (on arming and
     disarming: the reference starts from where the vehicle is)."""
     for i in range(4):
-        st[S_SHAPER + 3 * i] = st[K_POS + i] if i < 3 else st[K_EUL + 2]
+        st[S_SHAPER + 3 * i] = st[N_POS + i] if i < 3 else st[N_EUL + 2]
         st[S_SHAPER + 3 * i + 1], st[S_SHAPER + 3 * i + 2] = 0.0, 0.0
     control.reset(st)
 
@@ -67,15 +69,15 @@ def shape_reference(st, c, dt):
     for i in range(3):
         rate = st[S_SP + SP_VEL_FF + i]
         if rate != 0.0:
-            st[S_SP + i] = carrot(st[S_SP + i], rate, dt, st[K_POS + i], LEASH_M)
+            st[S_SP + i] = carrot(st[S_SP + i], rate, dt, st[N_POS + i], LEASH_M)
     rate = st[S_SP + SP_YAW_RATE_FF]
     if rate != 0.0:
-        st[S_SP + SP_YAW] = yaw_carrot(st[S_SP + SP_YAW], rate, dt, st[K_EUL + 2], YAW_LEASH_RAD)
+        st[S_SP + SP_YAW] = yaw_carrot(st[S_SP + SP_YAW], rate, dt, st[N_EUL + 2], YAW_LEASH_RAD)
     k = C_SHAPERS
     if st[S_SP + SP_ATTITUDE] != 0.0:
         for i in range(2):
             at = S_SHAPER + 3 * i
-            st[at], st[at + 1], st[at + 2] = st[K_POS + i], st[K_VEL + i], 0.0
+            st[at], st[at + 1], st[at + 2] = st[N_POS + i], st[N_VEL + i], 0.0
     else:
         shape_xy(st, S_SHAPER, st[S_SP], st[S_SP + 1], dt, c[k], c[k + 2], c[k + 3], c[k + 4],
                  st[S_SP + 4], st[S_SP + 5])
@@ -120,6 +122,7 @@ def tick(st, c, es, ec, dt, armed):
         result |= NAN_REJECT
     st[F_TIME] += dt
     plant.kinematics(st, c)
+    nav.view_truth(st)
     if st[S_STATS + ST_ON] != 0.0:
         stats.accumulate(st, c, dt)
     return result
