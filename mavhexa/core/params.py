@@ -365,6 +365,53 @@ class EnvironmentParams(Params):
             raise ConfigError("profile knots must be in increasing t_s")
 
 
+# --------------------------------------------------------------------------- sensors
+
+
+@dataclass(frozen=True)
+class Sensors(Params):
+    """The simulated sensors (ArduPilot SITL's SIM_* parameters where they exist, in SI units
+    here) and what the controller flies on.
+
+    Noise is uniform in +-amplitude, white, per sample and axis, as SITL's ``rand_float()``
+    noise. The IMU is sampled every tick (the vehicle's rate), the barometer and magnetometer
+    too, the GPS at ``gps_rate_hz`` with ``gps_lag_s`` of delay. ``navigation``: fly on the
+    estimator's state (``estimate``, ArduPilot's EKF3, AHRS_EKF_TYPE 3) or on the plant's truth
+    (``truth``, SITL's AHRS_EKF_TYPE 10).
+    """
+
+    navigation: str = spec("truth", choices=("truth", "estimate"))
+    gyro_noise_rad_s: float = spec(0.04 * math.pi / 180.0, 0.0, 1.0, unit="rad/s")
+    gyro_bias_frd_rad_s: tuple[float, ...] = (0.0, 0.0, 0.0)
+    accel_noise_m_s2: float = spec(0.01, 0.0, 20.0, unit="m/s^2")
+    accel_bias_frd_m_s2: tuple[float, ...] = (0.0, 0.0, 0.0)
+    gps_enable: bool = spec(True)
+    gps_rate_hz: float = spec(5.0, 1.0, 50.0, unit="Hz")
+    gps_lag_s: float = spec(0.1, 0.0, 0.5, unit="s", doc="less than one GPS period")
+    gps_noise_m: float = spec(0.0, 0.0, 100.0, unit="m", doc="position noise, each axis")
+    gps_vel_noise_m_s: tuple[float, ...] = (0.0, 0.0, 0.0)
+    gps_glitch_ned_m: tuple[float, ...] = (0.0, 0.0, 0.0)
+    gps_numsats: int = spec(10, 0, 50)
+    gps_hdop: float = spec(1.21, 0.5, 99.0)
+    baro_enable: bool = spec(True)
+    baro_noise_m: float = spec(0.2, 0.0, 100.0, unit="m")
+    baro_drift_m_s: float = spec(0.0, -10.0, 10.0, unit="m/s", doc="an altitude error growing at this rate")
+    baro_glitch_m: float = spec(0.0, -1000.0, 1000.0, unit="m", doc="a constant altitude error")
+    mag_enable: bool = spec(True)
+    mag_noise_mgauss: float = spec(0.0, 0.0, 1000.0, unit="mGauss")
+    mag_offset_frd_mgauss: tuple[float, ...] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, limit in (("gyro_bias_frd_rad_s", 1.0), ("accel_bias_frd_m_s2", 20.0),
+                            ("gps_vel_noise_m_s", 50.0), ("gps_glitch_ned_m", 10_000.0),
+                            ("mag_offset_frd_mgauss", 5000.0)):
+            object.__setattr__(self, name, vector3(getattr(self, name), name, limit))
+        if self.gps_lag_s >= 1.0 / self.gps_rate_hz:
+            raise ConfigError(f"gps_lag_s = {self.gps_lag_s} must be less than one GPS period "
+                              f"(1 / gps_rate_hz = {1.0 / self.gps_rate_hz:g} s)")
+
+
 # --------------------------------------------------------------------------- simulation
 
 
@@ -388,5 +435,6 @@ class Config(Params):
     pid: PidGains = field(default_factory=PidGains)
     guidance: Guidance = field(default_factory=Guidance)
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
+    sensors: Sensors = field(default_factory=Sensors)
     sim: Simulation = field(default_factory=Simulation)
 

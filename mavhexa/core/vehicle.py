@@ -23,6 +23,7 @@ from mavhexa.core.flight.mixer import MIX_SCALES, MIX_WRENCH
 from mavhexa.core.flight.pack import constants, initial_state, state_size
 from mavhexa.core.flight.plant import kinematics
 from mavhexa.core.flight.tick import tick
+from mavhexa.core.frames import euler_from_quat
 from mavhexa.core.model.environment import Environment, EnvSample
 from mavhexa.core.model.rotors import hover_speed_rad_s
 from mavhexa.core.params import Config
@@ -113,6 +114,37 @@ class DisturbanceTruth(NamedTuple):
     ang_rad_s2: Vec3  # J^-1 C_n^b M_d (full model) or M_d / J about the Euler axes (paper)
 
 
+class SensorSample(NamedTuple):
+    """The sensors' latest samples: IMU (FRD), barometer, magnetometer, GPS (NED)."""
+
+    gyro_frd_rad_s: Vec3
+    accel_frd_m_s2: Vec3         # specific force: (0, 0, -g) at rest
+    baro_alt_m: float            # above the origin
+    mag_frd_mgauss: Vec3
+    gps_pos_ned_m: Vec3          # the latest sample
+    gps_vel_ned_m_s: Vec3
+    gps_fix: int                 # 3: a 3D fix, 0: none
+    gps_time_s: float            # when the latest sample was taken
+
+
+class Estimate(NamedTuple):
+    """The estimator's state: NED position and velocity, attitude, biases, variances, test
+    ratios (innovation / gate: 1 at the gate) and the time since each aiding sensor was fused."""
+
+    started: bool
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    quat: tuple[float, float, float, float]  # body to NED
+    euler_rad: Vec3
+    gyro_bias_frd_rad_s: Vec3
+    accel_bias_ned_m_s2: Vec3
+    pos_var_m2: Vec3
+    vel_var_m2_s2: Vec3
+    ratios: tuple[float, float, float, float]  # velocity, horizontal position, height, heading
+    gps_age_s: float
+    baro_age_s: float
+
+
 class Signals(NamedTuple):
     """A snapshot of everything worth showing, after the latest step."""
 
@@ -154,16 +186,19 @@ class Vehicle:
     :mod:`mavhexa.core.flight.layout`); ``x`` is a view of the plant state in them: after editing it,
     call :meth:`update_kinematics`. ``truth`` (default ``config``) is the airframe and rotors
     it really has, where the controller assumes ``config``'s: a model error (same frame).
+    ``sensors``: run the sensors and the estimator (:meth:`sensors`, :meth:`estimate`) even
+    while the controller flies on the truth (they run whenever it flies on the estimate).
     """
 
     def __init__(self, config: Config, pos_ned_m: Vec3 = ZERO3, yaw_rad: float = 0.0,
-                 hovering: bool = False, truth: Config | None = None) -> None:
+                 hovering: bool = False, truth: Config | None = None, sensors: bool = False) -> None:
         self.config = config
         self.truth = truth
         self.motors = config.airframe.motors
         self.failed: frozenset[int] = frozenset()
         self._reallocate = True
-        self.c = constants(config, truth=truth)
+        self._sensors = sensors
+        self.c = self._constants()
         airframe = (config if truth is None else truth).airframe
         omega0 = hover_speed_rad_s(airframe, len(self.motors)) if hovering else 0.0
         self.st = initial_state(self.c, pos_ned_m, yaw_rad, omega0,
@@ -192,10 +227,38 @@ class Vehicle:
         return self._kin
 
     def update_kinematics(self) -> None:
-        """Recompute the named state after ``x`` was edited in place."""
+        """Recompute the named state after ``x`` was edited in place (the sensors and the
+        estimator start again from it at the next step)."""
         kinematics(self.st, self.c)
         nav.view_truth(self.st)
+        self.st[L.S_SENS + L.SE_PRIMED] = 0.0
+        self.st[L.S_EST + L.EK_ON] = 0.0
         self._kin = None
+
+    def sensors(self) -> SensorSample:
+        """The sensors' latest samples (zeros until the first step that ran them)."""
+        st, s = self.st, L.S_SENS
+        part = lambda at, n: tuple(float(v) for v in st[s + at:s + at + n])  # noqa: E731
+        return SensorSample(part(L.SE_GYRO, 3), part(L.SE_ACCEL, 3), float(st[s + L.SE_BARO]),
+                            part(L.SE_MAG, 3), part(L.SE_GPS_POS, 3), part(L.SE_GPS_VEL, 3),
+                            int(st[s + L.SE_GPS_FIX]), float(st[s + L.SE_GPS_T]))
+
+    def estimate(self) -> Estimate:
+        """The estimator's state (its flags say nothing until it has started)."""
+        st, e = self.st, L.S_EST
+        x = [float(v) for v in st[e + L.EK_X:e + L.EK_X + 9]]
+        p = [float(v) for v in st[e + L.EK_P:e + L.EK_P + 18]]
+        q = tuple(float(v) for v in st[e + L.EK_Q:e + L.EK_Q + 4])
+        return Estimate(bool(st[e + L.EK_ON]), (x[0], x[3], x[6]), (x[1], x[4], x[7]), q,
+                        euler_from_quat(q), tuple(float(v) for v in st[e + L.EK_GBIAS:e + L.EK_GBIAS + 3]),
+                        (x[2], x[5], x[8]), (p[0], p[6], p[12]), (p[3], p[9], p[15]),
+                        tuple(float(v) for v in st[e + L.EK_RATIOS:e + L.EK_RATIOS + 4]),
+                        float(st[e + L.EK_GPS_S]), float(st[e + L.EK_BARO_S]))
+
+    @property
+    def flies_on_estimate(self) -> bool:
+        """Whether the controller flies on the estimate (else on the truth)."""
+        return bool(self.c[L.C_NAV] != 0.0)
 
     @property
     def time_s(self) -> float:
@@ -234,7 +297,13 @@ class Vehicle:
         self._pack()
 
     def _pack(self) -> None:
-        self.c[:] = constants(self.config, sorted(self.failed), self._reallocate, self.truth)
+        self.c[:] = self._constants()
+
+    def _constants(self) -> np.ndarray:
+        c = constants(self.config, sorted(self.failed), self._reallocate, self.truth)
+        if self._sensors:
+            c[L.C_SENSE] = 1.0
+        return c
 
     # ------------------------------------------------------------------ stepping
 

@@ -94,7 +94,8 @@ ES_CW = 18                       # w coefficients, as ES_CV
 ES_CURSOR = 23                   # next unused index in the noise block
 ES_NOISE = 24                    # NOISE_BLOCK N(0, 1) numbers
 ES_LAST = ES_NOISE + NOISE_BLOCK  # the last sample, SAMPLE_SIZE
-ES_SIZE = ES_LAST + SAMPLE_SIZE
+ES_SENSOR_RNG = ES_LAST + SAMPLE_SIZE  # the sensors' generator (mavhexa.core.flight.sensors), 2
+ES_SIZE = ES_SENSOR_RNG + 2
 
 
 # --------------------------------------------------------------------------- Dryden

@@ -91,10 +91,34 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     ("off and on the ground s", 1), ("lost control", 1), ("crashed", 1),
     ("previous omega_cmd", MOTORS_MAX))
 
+# ------------------------------------------------------------------ the sensors block
+# relative offsets (mavhexa.core.flight.sensors): this tick's IMU (FRD), barometer and
+# magnetometer, the GPS's latest sample (NED) and its schedule, then their own state
+(SE_GYRO, SE_ACCEL, SE_BARO, SE_MAG, SE_GPS_POS, SE_GPS_VEL, SE_GPS_FIX, SE_GPS_NEW,
+ SE_GPS_T, SE_GPS_NEXT, SE_PEND_POS, SE_PEND_VEL, SE_PEND, SE_CAPTURED, SE_DRIFT, SE_VEL_PREV,
+ SE_PRIMED, SE_SIZE) = offsets(
+    ("gyro rad/s", 3), ("accel (specific force) m/s^2", 3), ("baro altitude m", 1),
+    ("mag mGauss", 3), ("gps pos m", 3), ("gps vel m/s", 3), ("gps fix: 0 none, 3 3D", 1),
+    ("gps sample new this tick", 1), ("gps sample time s", 1), ("next gps sample s", 1),
+    ("captured pos", 3), ("captured vel", 3), ("captured", 1), ("captured this tick", 1),
+    ("baro drift m", 1), ("previous velocity m/s", 3), ("primed", 1))
+
+# ------------------------------------------------------------------ the estimator block
+# relative offsets (mavhexa.core.flight.nav): the attitude and gyro bias, per axis north,
+# east, down the (position, velocity, accel bias) state and its covariance (6 of each
+# symmetric 3x3: 00 01 02 11 12 22), the GPS-derived acceleration, the state captured with the
+# GPS sample, the test ratios and flags for the status report
+(EK_Q, EK_GBIAS, EK_X, EK_P, EK_GPS_ACC, EK_GPS_VEL_PREV, EK_SNAP, EK_GPS_S, EK_BARO_S,
+ EK_RATIOS, EK_ON, EK_SIZE) = offsets(
+    ("quat body to NED", 4), ("gyro bias rad/s", 3), ("x: 3 axes of (p, v, b)", 9),
+    ("P: 3 axes of 6", 18), ("gps acceleration NED m/s^2", 3), ("previous gps vel", 3),
+    ("x at the gps capture", 9), ("time since gps s", 1), ("time since baro s", 1),
+    ("test ratios: vel, pos horiz, pos vert, mag", 4), ("started", 1))
+
 # ------------------------------------------------------------------ the state buffer
 (S_X, S_XN, S_XT, S_K1, S_K2, S_K3, S_K4, S_KIN, S_SHAPER, S_OUT, S_MIX, S_CMD, S_TRUTH,
- S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_STATS, S_NAV, S_SCRATCH,
- S_SIZE) = offsets(
+ S_ENV, S_FILTER, S_OBS, S_LAW, S_PID, S_SP, S_CLIP, S_ACC, S_FLAGS, S_STATS, S_NAV, S_SENS,
+ S_EST, S_SCRATCH, S_SIZE) = offsets(
     ("x", X_MAX),  # the plant state (full model 13 + n, paper 12 + n)
     ("x_new", X_MAX), ("x_tmp", X_MAX), ("k1", X_MAX), ("k2", X_MAX), ("k3", X_MAX),
     ("k4", X_MAX),
@@ -119,6 +143,8 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
     # what the controller flies on (mavhexa.core.flight.nav): the kin block's first six
     # fields and its trig, of the truth or of the estimate
     ("nav", 19 + 7),
+    ("sensors", SE_SIZE),  # see SE_* above
+    ("estimator", EK_SIZE),  # see EK_* above
     ("mixer scratch", MIX_SCRATCH))
 K_POS, K_VEL, K_QUAT, K_EUL, K_RATE, K_EUL_RATE, K_OMEGA = (S_KIN + i
                                                            for i in (0, 3, 6, 10, 13, 16, 19))
@@ -132,6 +158,18 @@ OBS_LIN, OBS_ANG = S_OBS, S_OBS + 7
 SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks
 
 # ------------------------------------------------------------------ the constants buffer
+# the sensors' (relative, mavhexa.core.flight.sensors; SI units) and the estimator's noise
+(CS_GYRO_RND, CS_GYRO_BIAS, CS_ACC_RND, CS_ACC_BIAS, CS_GPS_ON, CS_GPS_PERIOD, CS_GPS_LAG,
+ CS_GPS_RND, CS_GPS_VRND, CS_GPS_GLITCH, CS_BARO_ON, CS_BARO_RND, CS_BARO_DRIFT, CS_BARO_GLITCH,
+ CS_MAG_ON, CS_MAG_RND, CS_MAG_OFS, CS_FIELD, CS_R_GPS_POS, CS_R_GPS_VEL, CS_R_BARO, CS_Q_ACC,
+ CS_SIZE) = offsets(
+    ("gyro noise", 1), ("gyro bias", 3), ("accel noise", 1), ("accel bias", 3), ("gps on", 1),
+    ("gps period s", 1), ("gps lag s", 1), ("gps noise m", 1), ("gps vel noise", 3),
+    ("gps glitch NED m", 3), ("baro on", 1), ("baro noise", 1), ("baro drift m/s", 1),
+    ("baro glitch m", 1), ("mag on", 1), ("mag noise", 1), ("mag offsets FRD", 3),
+    ("earth field NED mGauss", 3), ("estimator: gps pos variance m^2", 1),
+    ("gps vel variance", 1), ("baro variance", 1), ("accel noise density", 1))
+
 # The plant's own values (1/mass, drag/mass, inertia, damping and the rotors': P_* and the
 # rest that only the plant reads) may differ from the controller's model of them (mass,
 # drag/mass, inertia, damping, and the rotors' wrench (C_M_ROTORS): what the laws, observers
@@ -142,7 +180,8 @@ R_KT, R_ROLL, R_PITCH, R_YAW, R_SIZE = offsets(("kT", 1), ("roll k", MOTORS_MAX)
 (C_MODEL, C_RK2, C_CONTROLLER, C_SWITCH, C_FF, C_N, C_NX, C_MASS, C_GRAV, C_INV_M, C_KDM,
  C_J, C_KR, C_P_KDM, C_P_J, C_P_KR, C_JR, C_INV_TAU, C_W_LO, C_W_HI, C_ROTORS, C_M_ROTORS,
  C_SPIN, C_B, C_DAMP_J, C_MIN_UP, C_TAN_TILT, C_COS_TILT, C_OBS_GAIN,
- C_LAW, C_GAINS, C_PID, C_SHAPERS, C_FILT_W, C_THRUST_MAX, C_FAILED, C_MIXER, C_SIZE) = offsets(
+ C_LAW, C_GAINS, C_PID, C_SHAPERS, C_FILT_W, C_THRUST_MAX, C_FAILED, C_SENSE, C_NAV, C_SENS,
+ C_MIXER, C_SIZE) = offsets(
     ("model", 1), ("rk2", 1), ("controller", 1), ("switching", 1), ("feedforward", 1),
     ("rotors", 1), ("state size", 1),
     ("mass", 1), ("gravity", 1), ("plant 1/mass", 1), ("drag/mass", 1), ("inertia", 3),
@@ -155,7 +194,9 @@ R_KT, R_ROLL, R_PITCH, R_YAW, R_SIZE = offsets(("kT", 1), ("roll k", MOTORS_MAX)
     ("gains", 30),  # x y z roll pitch yaw: (lam, k, phi, k1, k2)
     ("pid", 24),  # see P_* below
     ("shapers", 20),  # x y z yaw: (k, rate lo, rate hi, accel max, linear)
-    ("filter w", 1), ("thrust max", 1), ("failed", MOTORS_MAX), ("mixer", M_SIZE))
+    ("filter w", 1), ("thrust max", 1), ("failed", MOTORS_MAX),
+    ("sensors on", 1), ("fly on: 0 truth, 1 estimate", 1), ("sensors", CS_SIZE),
+    ("mixer", M_SIZE))
 C_KT, C_ROLL_K, C_PITCH_K, C_YAW_K = (C_ROTORS + o for o in (R_KT, R_ROLL, R_PITCH, R_YAW))
 GAIN_STRIDE = 5
 # the PID block: position P, velocity PID, angle P, rate PID, velocity limits

@@ -35,6 +35,7 @@ from mavhexa.core.flight.layout import (
     C_MIXER,
     C_MODEL,
     C_N,
+    C_NAV,
     C_NX,
     C_OBS_GAIN,
     C_P_J,
@@ -43,6 +44,8 @@ from mavhexa.core.flight.layout import (
     C_PID,
     C_RK2,
     C_ROTORS,
+    C_SENS,
+    C_SENSE,
     C_SHAPERS,
     C_SIZE,
     C_SPIN,
@@ -51,6 +54,28 @@ from mavhexa.core.flight.layout import (
     C_THRUST_MAX,
     C_W_HI,
     C_W_LO,
+    CS_ACC_BIAS,
+    CS_ACC_RND,
+    CS_BARO_DRIFT,
+    CS_BARO_GLITCH,
+    CS_BARO_ON,
+    CS_BARO_RND,
+    CS_FIELD,
+    CS_GPS_GLITCH,
+    CS_GPS_LAG,
+    CS_GPS_ON,
+    CS_GPS_PERIOD,
+    CS_GPS_RND,
+    CS_GPS_VRND,
+    CS_GYRO_BIAS,
+    CS_GYRO_RND,
+    CS_MAG_OFS,
+    CS_MAG_ON,
+    CS_MAG_RND,
+    CS_Q_ACC,
+    CS_R_BARO,
+    CS_R_GPS_POS,
+    CS_R_GPS_VEL,
     F_GROUND,
     GAIN_STRIDE,
     MOTORS_MAX,
@@ -100,6 +125,36 @@ def rotor_block(c: np.ndarray, k: int, airframe, motors) -> None:
         x, y = x - airframe.cg_x_m, y - airframe.cg_y_m  # the arm about the centre of gravity
         c[k + R_ROLL + i], c[k + R_PITCH + i] = -y * kt, x * kt
         c[k + R_YAW + i] = m.spin * kq
+
+
+#: the earth's field where the vehicle flies, NED mGauss (Canberra's magnitude and inclination,
+#: no declination)
+EARTH_FIELD_NED_MGAUSS = (232.0, 0.0, -529.0)
+
+
+def sensors_block(c: list[float], s) -> None:
+    """The sensors' constants (CS_* from C_SENS) and whether they run: when the controller
+    flies on the estimate (a vehicle may turn them on besides, for its telemetry)."""
+    c[C_NAV] = 1.0 if s.navigation == "estimate" else 0.0
+    c[C_SENSE] = c[C_NAV]
+    k = C_SENS
+    c[k + CS_GYRO_RND], c[k + CS_ACC_RND] = s.gyro_noise_rad_s, s.accel_noise_m_s2
+    c[k + CS_GYRO_BIAS:k + CS_GYRO_BIAS + 3] = s.gyro_bias_frd_rad_s
+    c[k + CS_ACC_BIAS:k + CS_ACC_BIAS + 3] = s.accel_bias_frd_m_s2
+    c[k + CS_GPS_ON], c[k + CS_GPS_PERIOD] = float(s.gps_enable), 1.0 / s.gps_rate_hz
+    c[k + CS_GPS_LAG], c[k + CS_GPS_RND] = s.gps_lag_s, s.gps_noise_m
+    c[k + CS_GPS_VRND:k + CS_GPS_VRND + 3] = s.gps_vel_noise_m_s
+    c[k + CS_GPS_GLITCH:k + CS_GPS_GLITCH + 3] = s.gps_glitch_ned_m
+    c[k + CS_BARO_ON], c[k + CS_BARO_RND] = float(s.baro_enable), s.baro_noise_m
+    c[k + CS_BARO_DRIFT], c[k + CS_BARO_GLITCH] = s.baro_drift_m_s, s.baro_glitch_m
+    c[k + CS_MAG_ON], c[k + CS_MAG_RND] = float(s.mag_enable), s.mag_noise_mgauss
+    c[k + CS_MAG_OFS:k + CS_MAG_OFS + 3] = s.mag_offset_frd_mgauss
+    c[k + CS_FIELD:k + CS_FIELD + 3] = EARTH_FIELD_NED_MGAUSS
+    # what the estimator assumes: the variance of uniform noise (a^2 / 3), above a floor
+    c[k + CS_R_GPS_POS] = max(s.gps_noise_m ** 2 / 3.0, 0.3 ** 2)  # SITL's reported 0.3 m accuracy
+    c[k + CS_R_GPS_VEL] = max(max(s.gps_vel_noise_m_s) ** 2 / 3.0, 0.1 ** 2)
+    c[k + CS_R_BARO] = max(s.baro_noise_m ** 2 / 3.0, 0.05 ** 2)
+    c[k + CS_Q_ACC] = max(s.accel_noise_m_s2 ** 2 / 3.0, 0.05 ** 2)
 
 
 def constants(config: Config, failed=(), reallocate: bool = True,
@@ -171,6 +226,7 @@ def constants(config: Config, failed=(), reallocate: bool = True,
     # SIM_MOT_WMIN above SIM_MOT_WMAX cannot fly (a pre-arm failure); the mixer then works
     # with the upper limit alone
     w_lo = rotor.omega_min_rad_s if rotor.omega_min_rad_s <= rotor.omega_max_rad_s else 0.0
+    sensors_block(c, config.sensors)
     block = pack_mixer(allocation_matrix(a, motors), w_lo, rotor.omega_max_rad_s, tuple(failed),
                        reallocate)
     c[C_MIXER:C_MIXER + len(block)] = block

@@ -59,6 +59,7 @@ from mavhexa.core.flight.layout import (
     K_POS,
     K_QUAT,
     K_RATE,
+    K_TRIG,
     R_KT,
     R_PITCH,
     R_ROLL,
@@ -306,28 +307,36 @@ def kinematics(st, c):
         st[K_RATE], st[K_RATE + 1], st[K_RATE + 2] = body_rates_from_euler(cr, sr, cp, sp, dr, dp, dy)
         st[K_EUL_RATE], st[K_EUL_RATE + 1], st[K_EUL_RATE + 2] = dr, dp, dy
         tp = math.tan(pitch)
+        st[T_CR], st[T_SR], st[T_CP], st[T_SP], st[T_TP] = cr, sr, cp, sp, tp
+        st[T_CY], st[T_SY] = math.cos(yaw), math.sin(yaw)
         omega = x + 12
     else:
-        w, qx, qy, qz = st[x + 6], st[x + 7], st[x + 8], st[x + 9]
-        p, q, r = st[x + 10], st[x + 11], st[x + 12]
-        roll = math.atan2(2.0 * (w * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-        sp = 2.0 * (w * qy - qz * qx)
-        pitch = math.asin(-1.0 if sp < -1.0 else 1.0 if sp > 1.0 else sp)
-        st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2], st[K_QUAT + 3] = w, qx, qy, qz
-        st[K_EUL], st[K_EUL + 1], st[K_EUL + 2] = roll, pitch, yaw_from_quat(w, qx, qy, qz)
-        st[K_RATE], st[K_RATE + 1], st[K_RATE + 2] = p, q, r
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, tp = math.cos(pitch), math.tan(pitch)
-        st[K_EUL_RATE] = p + (sr * q + cr * r) * tp
-        st[K_EUL_RATE + 1] = cr * q - sr * r
-        st[K_EUL_RATE + 2] = (sr * q + cr * r) / cp
-        sp = math.sin(pitch)
-        yaw = st[K_EUL + 2]
+        named_attitude(st, K_QUAT, K_TRIG, st[x + 6], st[x + 7], st[x + 8], st[x + 9], st[x + 10],
+                       st[x + 11], st[x + 12])
         omega = x + 13
     for i in range(int(c[C_N])):
         st[K_OMEGA + i] = st[omega + i]
-    st[T_CR], st[T_SR], st[T_CP], st[T_SP], st[T_TP] = cr, sr, cp, sp, tp
-    st[T_CY], st[T_SY] = math.cos(yaw), math.sin(yaw)
+
+
+@kernel
+def named_attitude(st, at, trig, w, qx, qy, qz, p, q, r):
+    """A quaternion (body to NED) and body rates (FRD, rad/s) in named form at ``at`` (quat
+    4, Euler angles 3, rates 3, Euler rates 3: the kin block's order) and their trig at
+    ``trig`` (cos, sin of roll; cos, sin, tan of pitch; cos, sin of yaw)."""
+    roll = math.atan2(2.0 * (w * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    sp = 2.0 * (w * qy - qz * qx)
+    pitch = math.asin(-1.0 if sp < -1.0 else 1.0 if sp > 1.0 else sp)
+    yaw = yaw_from_quat(w, qx, qy, qz)
+    st[at], st[at + 1], st[at + 2], st[at + 3] = w, qx, qy, qz
+    st[at + 4], st[at + 5], st[at + 6] = roll, pitch, yaw
+    st[at + 7], st[at + 8], st[at + 9] = p, q, r
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, tp = math.cos(pitch), math.tan(pitch)
+    st[at + 10] = p + (sr * q + cr * r) * tp
+    st[at + 11] = cr * q - sr * r
+    st[at + 12] = (sr * q + cr * r) / cp
+    st[trig], st[trig + 1], st[trig + 2], st[trig + 3], st[trig + 4] = cr, sr, cp, math.sin(pitch), tp
+    st[trig + 5], st[trig + 6] = math.cos(yaw), math.sin(yaw)
 
 
 @kernel

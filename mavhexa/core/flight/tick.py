@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavhexa.core.flight import control, nav, plant, stats
+from mavhexa.core.flight import control, nav, plant, sensors, stats
 from mavhexa.core.flight.environment import env_sample, refill
 from mavhexa.core.flight.guidance import LEASH_M, YAW_LEASH_RAD, carrot, shape, shape_xy, yaw_carrot
 from mavhexa.core.flight.jit import borrow, kernel, parallel_kernel, prange, standalone_kernel
@@ -20,6 +20,8 @@ from mavhexa.core.flight.layout import (
     C_FAILED,
     C_MIXER,
     C_N,
+    C_NAV,
+    C_SENSE,
     C_SHAPERS,
     F_ARMED,
     F_NAN,
@@ -122,7 +124,13 @@ def tick(st, c, es, ec, dt, armed):
         result |= NAN_REJECT
     st[F_TIME] += dt
     plant.kinematics(st, c)
-    nav.view_truth(st)
+    if c[C_SENSE] != 0.0:
+        sensors.sample(st, c, es, dt)
+        nav.estimate(st, c, dt)
+    if c[C_NAV] != 0.0:
+        nav.view_estimate(st)
+    else:
+        nav.view_truth(st)
     if st[S_STATS + ST_ON] != 0.0:
         stats.accumulate(st, c, dt)
     return result

@@ -8,6 +8,7 @@ docs/environment.md.
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from mavhexa.core.flight import jit
 from mavhexa.core.flight.environment import (
+    ES_SENSOR_RNG,
     ES_SIZE,
     SAMPLE_SIZE,
     dryden_start,
@@ -23,6 +25,7 @@ from mavhexa.core.flight.environment import (
     refill,
     steady_terms,
 )
+from mavhexa.core.flight.sensors import seed_words
 from mavhexa.core.params import EnvironmentParams
 
 
@@ -46,6 +49,9 @@ class Environment:
             raise TypeError("rng must be a numpy.random.Generator")
         self.rng = rng
         self.es = jit.floats([0.0] * ES_SIZE)
+        # the sensors' generator, seeded from rng's state as it is given (not drawn from it)
+        seed = zlib.crc32(repr(rng.bit_generator.state).encode())
+        self.es[ES_SENSOR_RNG:ES_SENSOR_RNG + 2] = seed_words(seed * 2654435761 + seed)
         self._out = jit.floats([0.0] * SAMPLE_SIZE)
         self.refill()
         if dryden_start(self.es):
