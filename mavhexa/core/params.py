@@ -380,12 +380,12 @@ class Sensors(Params):
     (``truth``, SITL's AHRS_EKF_TYPE 10).
     """
 
-    navigation: str = spec("truth", choices=("truth", "estimate"))
+    navigation: str = spec("truth", choices=("estimate", "truth"))
     gyro_noise_rad_s: float = spec(0.04 * math.pi / 180.0, 0.0, 1.0, unit="rad/s")
     gyro_bias_frd_rad_s: tuple[float, ...] = (0.0, 0.0, 0.0)
     accel_noise_m_s2: float = spec(0.01, 0.0, 20.0, unit="m/s^2")
     accel_bias_frd_m_s2: tuple[float, ...] = (0.0, 0.0, 0.0)
-    gps_enable: bool = spec(True)
+    gps_enable: int = spec(1, 0, 1, doc="0: the GPS is off (no fix)")
     gps_rate_hz: float = spec(5.0, 1.0, 50.0, unit="Hz")
     gps_lag_s: float = spec(0.1, 0.0, 0.5, unit="s", doc="less than one GPS period")
     gps_noise_m: float = spec(0.0, 0.0, 100.0, unit="m", doc="position noise, each axis")
@@ -393,11 +393,11 @@ class Sensors(Params):
     gps_glitch_ned_m: tuple[float, ...] = (0.0, 0.0, 0.0)
     gps_numsats: int = spec(10, 0, 50)
     gps_hdop: float = spec(1.21, 0.5, 99.0)
-    baro_enable: bool = spec(True)
+    baro_enable: int = spec(1, 0, 1, doc="0: the barometer is off")
     baro_noise_m: float = spec(0.2, 0.0, 100.0, unit="m")
     baro_drift_m_s: float = spec(0.0, -10.0, 10.0, unit="m/s", doc="an altitude error growing at this rate")
     baro_glitch_m: float = spec(0.0, -1000.0, 1000.0, unit="m", doc="a constant altitude error")
-    mag_enable: bool = spec(True)
+    mag_enable: int = spec(1, 0, 1, doc="0: the compass is off")
     mag_noise_mgauss: float = spec(0.0, 0.0, 1000.0, unit="mGauss")
     mag_offset_frd_mgauss: tuple[float, ...] = (0.0, 0.0, 0.0)
 

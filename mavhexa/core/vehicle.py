@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mavhexa.core.flight import jit, nav
+from mavhexa.core.flight import sensors as sensing
 from mavhexa.core.flight import layout as L
 from mavhexa.core.flight.mixer import MIX_SCALES, MIX_WRENCH
 from mavhexa.core.flight.pack import constants, initial_state, state_size
@@ -166,6 +167,7 @@ class Signals(NamedTuple):
 _RUN0, _RUN1 = L.SIGNALS_RUN
 _RUN = struct.Struct(f"{_RUN1 - _RUN0}d")  # the signals run, unpacked to floats in one go
 _KIN_RUN = struct.Struct(f"{L.K_OMEGA + L.MOTORS_MAX - _RUN0}d")  # its start: the named state
+_NAV = struct.Struct("19d")  # the navigation block's named state
 
 
 def _part(s: tuple[float, ...], start: int, n: int, step: int = 1) -> tuple[float, ...]:
@@ -203,6 +205,7 @@ class Vehicle:
         omega0 = hover_speed_rad_s(airframe, len(self.motors)) if hovering else 0.0
         self.st = initial_state(self.c, pos_ned_m, yaw_rad, omega0,
                                 on_ground=not hovering and pos_ned_m[2] >= 0.0)
+        self._start_estimate()
         self._nx = state_size(L.Model(int(self.c[L.C_MODEL])), len(self.motors))
         self._setpoint: Setpoint | None = None
         self._sp_loaded: Setpoint | None = None
@@ -226,14 +229,29 @@ class Vehicle:
             self._kin_at = at
         return self._kin
 
+    @property
+    def nav(self) -> Kinematics:
+        """What the controller flies on after the latest step (the estimate, or the truth:
+        :attr:`flies_on_estimate`), in named form; the rotor speeds are the truth's."""
+        s = _NAV.unpack_from(self.st, 8 * L.S_NAV)
+        return Kinematics(s[0:3], s[3:6], s[6:10], s[10:13], s[13:16], s[16:19],
+                          self.kin.omega_rad_s)  # type: ignore[arg-type]
+
     def update_kinematics(self) -> None:
         """Recompute the named state after ``x`` was edited in place (the sensors and the
         estimator start again from it at the next step)."""
         kinematics(self.st, self.c)
         nav.view_truth(self.st)
-        self.st[L.S_SENS + L.SE_PRIMED] = 0.0
-        self.st[L.S_EST + L.EK_ON] = 0.0
+        self._start_estimate()
         self._kin = None
+
+    def _start_estimate(self) -> None:
+        """The sensors and the estimator from the truth as it is now (when they run)."""
+        if self.c[L.C_SENSE] != 0.0:
+            sensing.start(self.st, self.c)
+            nav.start(self.st, self.c)
+            if self.flies_on_estimate:
+                nav.view_estimate(self.st)
 
     def sensors(self) -> SensorSample:
         """The sensors' latest samples (zeros until the first step that ran them)."""

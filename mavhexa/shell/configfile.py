@@ -8,7 +8,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from mavhexa.core.autopilot.params import AutopilotSettings, Tree
+from mavhexa.core.autopilot.params import AutopilotSettings, Tree, vehicle_config
 from mavhexa.core.params import Config, ConfigError
 
 
@@ -37,7 +37,7 @@ def load_tree(path: str | Path) -> Tree:
     data = read_toml(path)
     autopilot = data.pop("autopilot", {})
     try:
-        return Tree(Config.from_dict(data), AutopilotSettings.from_dict(autopilot, "autopilot."))
+        return Tree(Config.from_dict(data, base=vehicle_config()), AutopilotSettings.from_dict(autopilot, "autopilot."))
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 

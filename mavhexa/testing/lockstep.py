@@ -23,7 +23,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.core.autopilot.autopilot import DEFAULT_HOME, Autopilot
-from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.core.autopilot.params import ParamRegistry, Tree, vehicle_config
 from mavhexa.core.fleet import Fleet, grid_homes
 from mavhexa.core.link.session import PeerSession
 from mavhexa.core.params import Config
@@ -56,7 +56,7 @@ class LockstepSim:
                  seed: int = 0, home: tuple[float, ...] = DEFAULT_HOME, sysid: int = 1,
                  keep: int = 100_000, tlog: str | os.PathLike | None = None,
                  trusted: bool = False, phase: int = 0) -> None:
-        tree = Tree(Config.from_dict(config or {}))
+        tree = Tree(Config.from_dict(config or {}, base=vehicle_config()))
         registry = ParamRegistry()
         for name, value in (params or {}).items():
             tree = registry.set(tree, name, value)

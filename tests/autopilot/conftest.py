@@ -18,10 +18,13 @@ RATE_HZ = 100.0  # the flight core is stable at 100 Hz; 4x fewer steps than the 
 _SESSIONS: weakref.WeakValueDictionary[int, PeerSession] = weakref.WeakValueDictionary()
 
 
-def tree(**settings) -> Tree:
-    """A Tree at RATE_HZ, with some AutopilotSettings sections replaced."""
+def tree(navigation: str = "truth", **settings) -> Tree:
+    """A Tree at RATE_HZ, with some AutopilotSettings sections replaced, flying on the truth
+    (exact positions and times from the first tick) unless ``navigation`` is "estimate" (the
+    vehicle's default: tests/autopilot/test_navigation.py)."""
     t = Tree()
-    config = dataclasses.replace(t.config, sim=dataclasses.replace(t.config.sim, rate_hz=RATE_HZ))
+    config = dataclasses.replace(t.config, sim=dataclasses.replace(t.config.sim, rate_hz=RATE_HZ),
+                                 sensors=t.config.sensors.replace(navigation=navigation))
     return Tree(config, dataclasses.replace(t.settings, **settings))
 
 

@@ -251,6 +251,8 @@ CROSS_FIELD_CONFLICTS: dict[tuple[str, str], str] = {
     ("FRAME_CLASS", "lo"): "0 (undefined) is not in the frame table",
     ("FRAME_CLASS", "hi"): "17 (dynamic scripting matrix) is not in the frame table",
     ("FRAME_TYPE", "hi"): "19 (Y4) is not in the frame table",
+    ("SIM_GPS1_HZ", "hi"): "50 Hz is a shorter period than the default 100 ms lag",
+    ("SIM_GPS1_LAG_MS", "hi"): "500 ms is longer than the default 200 ms period",
 }
 SIDES = ("lo", "hi")
 
@@ -358,6 +360,11 @@ def test_any_value_saves_and_loads_bit_for_bit(tmp_path_factory, p, fraction):
         value = round(value)
     if p.name in ("FRAME_CLASS", "FRAME_TYPE"):  # the pair must be in the frame table
         assume((value, 0) in FRAMES if p.name == "FRAME_CLASS" else (2, value) in FRAMES)
+    if p.codes:  # a coded choice: one of its codes
+        assume(value in p.codes)
+    if p.name in ("SIM_GPS1_HZ", "SIM_GPS1_LAG_MS"):  # the lag must be shorter than the period
+        lag_s, rate_hz = (0.1, value) if p.name == "SIM_GPS1_HZ" else (value / 1000.0, 5.0)
+        assume(lag_s < 1.0 / rate_hz)
     tree = reg.set(Tree(), p.name, value)
     path = tmp_path_factory.mktemp("any") / "p.parm"
     save_file(path, reg.values(tree))

@@ -178,7 +178,7 @@ def test_dronekit_streams_ekf_rc_imu_and_baro(gcs):
     rc = [m for m in msgs if m.get_type() == "RC_CHANNELS"][-1]
     assert (rc.chancount, rc.chan1_raw, rc.chan3_raw, rc.chan18_raw) == (18, 1500, 1000, 1500)
     imu = [m for m in msgs if m.get_type() == "RAW_IMU"][-1]
-    assert abs(imu.zacc + 1000) <= 2 and abs(imu.xacc) <= 2 and imu.xgyro == 0  # at rest: -1 g
+    assert abs(imu.zacc + 1000) <= 2 and abs(imu.xacc) <= 2 and abs(imu.xgyro) <= 1  # at rest: -1 g
     assert math.isclose(math.sqrt(imu.xmag ** 2 + imu.ymag ** 2 + imu.zmag ** 2), 578, abs_tol=3)
     baro = [m for m in msgs if m.get_type() == "SCALED_PRESSURE"][-1]
     assert abs(baro.press_abs - 944.5) < 1.0 and abs(baro.temperature - 1120) < 10  # ISA at 584 m

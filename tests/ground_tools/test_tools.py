@@ -57,7 +57,8 @@ def test_report_agrees_with_the_in_process_truth(tmp_path):
     tlog = tmp_path / "flight.tlog"
     env = {"wind_speed_m_s": 5.0, "turbulence_w20_m_s": 4.0,
            "disturbances": [{"kind": "sine", "vector_ned": [0.0, 0.0, 3.0], "freq_hz": 0.7}]}
-    sim = LockstepSim(config={"environment": env}, seed=3, tlog=tlog)
+    # on the truth, so that the telemetry is the truth the test records
+    sim = LockstepSim(config={"environment": env, "sensors": {"navigation": "truth"}}, seed=3, tlog=tlog)
     arm_and_takeoff(sim, 10.0)
     sim.advance(8.0)
     truth_t, truth_alt = [], []

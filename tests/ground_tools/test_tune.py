@@ -54,7 +54,7 @@ def test_a_tiny_study_writes_a_config_that_flies_its_best_gains(tiny):
     assert result["trials"] == result["new_trials"] == 4 and result["vehicles"] == 4
     assert result["default"]["trial"] == 0 and result["best"]["value"] <= result["default"]["value"]
     config = load_config(out)
-    assert load_tree(out).config == config  # what `mavhexa --config` reads
+    assert load_tree(out).config.smc == config.smc  # what `mavhexa --config` flies
     for axis, gains in result["best"]["gains"]["smc"].items():
         for name, value in gains.items():
             assert getattr(getattr(config.smc, axis), name) == value

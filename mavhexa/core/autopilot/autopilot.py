@@ -37,6 +37,7 @@ from pymavlink.dialects.v20.development import (
 
 from mavhexa.core.autopilot import commands
 from mavhexa.core.autopilot.battery import Battery, shaft_power_w
+from mavhexa.core.autopilot.ekf import POSITION_MODES, EkfCheck, NavHealth, health
 from mavhexa.core.autopilot.failsafe import Failsafe
 from mavhexa.core.autopilot.geofence import (
     ALT_MAX,
@@ -52,6 +53,7 @@ from mavhexa.core.autopilot.modes import (
     Mode,
     ModeMachine,
     RtlStage,
+    mode_name,
     prearm_failures,
 )
 from mavhexa.core.autopilot.params import ParamRegistry, ParamService, Tree
@@ -73,7 +75,7 @@ from mavhexa.core.autopilot.telemetry import (
     View,
     banner,
 )
-from mavhexa.core.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
+from mavhexa.core.frames import geodetic_from_ned
 from mavhexa.core.link.signing import Signing, apply_setup_signing
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.model.motors import frame_name
@@ -98,6 +100,7 @@ UNSUPPORTED_TOLD_KEPT = 64  # message types told "not supported"; beyond, no mor
 SLOW_LOOP_HZ = 100.0  # the slow loop (modes, battery, failsafes, fence) runs at about this rate; physics every tick
 FTP_NAK, FTP_OPEN_RO = 129, 4
 FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
+GPS_HDOP_GOOD = 1.4   # ArduPilot's GPS_HDOP_GOOD (140): a higher HDOP fails the pre-arm checks
 
 
 class Autopilot:
@@ -160,10 +163,15 @@ class Autopilot:
         tree = self.tree
         self.time_s = 0.0
         self.home, self.home_ned_m = self.origin, (0.0, 0.0, 0.0)
-        self.vehicle = Vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0, truth=self._truth)
+        self.vehicle = Vehicle(tree.config, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=self._yaw0, truth=self._truth,
+                               sensors=True)
         self.env = Environment(tree.config.environment, np.random.default_rng(self._seed))
         self.battery = Battery(tree.settings.battery)
         self.failsafe = Failsafe(tree.settings.failsafe, tree.settings.battery)
+        self.ekf_check = EkfCheck(tree.settings.ekf)
+        self._health: tuple[float, NavHealth] | None = None  # (time, the estimate's health then)
+        # home is set (and HOME_POSITION sent) once the estimate has a position: at boot, with a GPS
+        self.home_set = self.nav_health().position
         self.modes = ModeMachine(tree.settings.nav, tree.config, self.home_ned_m, self._yaw0, self.notify)
         self.modes.auto = self.missions.runner
         self.modes.rtl_destination = self.rtl_destination
@@ -171,8 +179,6 @@ class Autopilot:
         self.geofence.reset()
         self.gcs_last_s: float | None = None
         self.rc = RcInput()
-        self._vel_prev: tuple[float, float, float] | None = None  # for the accelerometer
-        self._accel_ned_m_s2 = (0.0, 0.0, 0.0)
         self._sig, self._sig_at_s = self.vehicle.signals(), 0.0
         self._last_setpoint: Setpoint | None = None
         self._last_bits = b""  # _last_setpoint's block, packed (_setpoint_to_fly)
@@ -292,16 +298,11 @@ class Autopilot:
 
     def _guide(self, dt_s: float) -> None:
         """The slow loop: modes -> the next set point (NaN-guarded), battery, failsafes."""
-        vehicle = self.vehicle  # kin and on_ground: cheaper than a whole signals() record
-        kin = vehicle.kin
-        vel, prev = kin.vel_ned_m_s, self._vel_prev
-        if prev is not None:  # the acceleration over the last slow step
-            self._accel_ned_m_s2 = ((vel[0] - prev[0]) / dt_s, (vel[1] - prev[1]) / dt_s,
-                                    (vel[2] - prev[2]) / dt_s)
-        self._vel_prev = vel
+        vehicle = self.vehicle  # nav and on_ground: cheaper than a whole signals() record
+        nav = vehicle.nav  # the modes fly on what the vehicle believes
         self._last_setpoint = self._setpoint_to_fly(self.modes.step(
-            dt_s, self.time_s, kin.pos_ned_m, kin.vel_ned_m_s, kin.euler_rad[2], vehicle.on_ground))
-        self.battery.step(dt_s, shaft_power_w(kin.omega_rad_s, self._kq))
+            dt_s, self.time_s, nav.pos_ned_m, nav.vel_ned_m_s, nav.euler_rad[2], vehicle.on_ground))
+        self.battery.step(dt_s, shaft_power_w(vehicle.kin.omega_rad_s, self._kq))
         self._failsafes()
         state = (self.modes.mode, self.modes.armed)
         if state != self._published:  # announce a mode or arming change at once
@@ -341,10 +342,19 @@ class Autopilot:
         return self.vehicle.signals()
 
     def position_ned_m(self) -> tuple[float, float, float]:
-        return self.vehicle.kin.pos_ned_m
+        """Where the vehicle believes it is (its estimate, or the truth)."""
+        return self.vehicle.nav.pos_ned_m
 
     def yaw_rad(self) -> float:
-        return self.vehicle.kin.euler_rad[2]
+        return self.vehicle.nav.euler_rad[2]
+
+    def nav_health(self) -> NavHealth:
+        """The estimate's health now (:mod:`mavhexa.core.autopilot.ekf`)."""
+        if self._health is None or self._health[0] != self.time_s:
+            v = self.vehicle
+            self._health = (self.time_s, health(v.estimate(), v.sensors().gps_fix, self.time_s,
+                                                v.flies_on_estimate))
+        return self._health[1]
 
     def geodetic(self, pos_ned_m) -> Geo:
         return geodetic_from_ned(pos_ned_m, self.origin)
@@ -362,8 +372,25 @@ class Autopilot:
         if r.omega_min_rad_s >= r.omega_max_rad_s:
             extra.append("SIM_MOT_WMIN is not below SIM_MOT_WMAX")
         extra += [f"{name.capitalize()} not writable" for name in sorted(self.storage_faults)]
+        extra += self._nav_prearm()
         return prearm_failures(self.modes.mode, self.vehicle.on_ground, self.failsafe.healthy(self.time_s),
                                self.tree.config, self.failsafe.battery_level > 0, extra)
+
+    def _nav_prearm(self) -> list[str]:
+        """The estimate's and the GPS's pre-arm failures (ArduPilot's texts): none while the
+        vehicle flies on the truth."""
+        h, sensors, out = self.nav_health(), self.tree.config.sensors, []
+        if not self.vehicle.flies_on_estimate:
+            return out
+        if not h.settled:
+            out.append("AHRS: waiting for the gyros to settle")
+        if sensors.gps_enable and not h.gps:
+            out.append("GPS 1: Bad fix")
+        elif sensors.gps_hdop > GPS_HDOP_GOOD:
+            out.append(f"GPS 1: High GPS HDOP {sensors.gps_hdop:.1f} (need {GPS_HDOP_GOOD:.1f})")
+        if self.modes.mode in POSITION_MODES and not h.position:
+            out.append("Need Position Estimate")
+        return out
 
     def view(self) -> View:
         """A snapshot for the telemetry encoders, of the vehicle as it is now (its Signals
@@ -376,7 +403,21 @@ class Autopilot:
         fence_on = bool(self.geofence.enabled)
         if not fence_on:
             enabled &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
+        h = self.nav_health()
+        sensors = self.tree.config.sensors
+        for on, bit in ((sensors.gps_enable, mavlink.MAV_SYS_STATUS_SENSOR_GPS),
+                        (sensors.mag_enable, mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG),
+                        (sensors.baro_enable, mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE)):
+            if not on:
+                enabled &= ~bit
         health = SENSORS
+        for ok, bit in ((h.gps, mavlink.MAV_SYS_STATUS_SENSOR_GPS),
+                        (h.compass and sensors.mag_enable, mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG),
+                        (h.height and sensors.baro_enable, mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+                        (h.settled, mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL),
+                        (h.attitude and not self.ekf_check.failed, mavlink.MAV_SYS_STATUS_AHRS)):
+            if not ok:
+                health &= ~bit
         if self.geofence.breached:
             health &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
         if fs.battery_level:
@@ -393,16 +434,15 @@ class Autopilot:
         else:
             status = mavlink.MAV_STATE_ACTIVE
         a, r = self.tree.config.airframe, self.tree.config.rotor
-        force = (self._accel_ned_m_s2[0], self._accel_ned_m_s2[1], self._accel_ned_m_s2[2] - a.gravity_m_s2)
-        return View(self.time_s, self._sig, self.sysid, int(modes.mode), modes.armed,
+        return View(self.time_s, self._sig, self.vehicle.nav, self.vehicle.sensors(), h,
+                    sensors.gps_numsats, sensors.gps_hdop, self.sysid, int(modes.mode), modes.armed,
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,
                     enabled, health, r.omega_max_rad_s, self._thrust_max_n,
                     mission=self.missions.runner.status(),
                     rx_errors=self.rejects.sys_status_errors(sum(self.faults.values())),
                     rc_us=self.rc.pulses_us(self.time_s),
-                    accel_frd_m_s2=mat_t_vec(dcm_from_quat(self._sig.kin.quat_frd_to_ned), force),
-                    state_healthy=healthy, rotors=len(a.motors),
+                    state_healthy=healthy, rotors=len(a.motors), home_set=self.home_set,
                     fence=self.geofence.status() if fence_on else None)
 
     # ------------------------------------------------------------------ actions (commands use these)
@@ -453,6 +493,10 @@ class Autopilot:
         return self.modes.arm(failures, force)
 
     def set_mode(self, number: int) -> tuple[int, str]:
+        """A mode change a client asked for: as ArduCopter, a mode that needs a position is
+        refused while the estimate has none."""
+        if number in POSITION_MODES and number != self.modes.mode and not self.nav_health().position:
+            return mavlink.MAV_RESULT_FAILED, f"Mode change to {mode_name(number)} failed: requires position"
         return self.modes.set_mode(number)
 
     def guided(self, req: GuidedRequest) -> tuple[int, str]:
@@ -584,6 +628,7 @@ class Autopilot:
         s = tree.settings
         self.modes.config, self.modes.nav = tree.config, s.nav
         self.failsafe.params, self.failsafe.battery_params = s.failsafe, s.battery
+        self.ekf_check.params = s.ekf
         self.geofence.params = s.failsafe
         self.battery.params = s.battery
         a = tree.config.airframe
@@ -631,7 +676,24 @@ class Autopilot:
                 modes.disarm(True, "crash" if req.disarm else "failsafe")
             elif modes.mode != Mode.LAND and modes.mode != req.mode:
                 modes.set_mode(req.mode)
+        self._navigation()
         self._fence()
+
+    def _navigation(self) -> None:
+        """Home once the estimate has a position; ArduCopter's EKF failsafe and glitch texts
+        (checked at 10 Hz)."""
+        if not self.ekf_check.due(self.time_s):
+            return
+        modes, h = self.modes, self.nav_health()
+        if not self.home_set and h.position:
+            self.home_set = True
+            self.telemetry.expedite(mavlink.MAVLINK_MSG_ID_HOME_POSITION, self.time_s)
+        for req in self.ekf_check.check(h, modes.armed, modes.mode):
+            self.notify(mavlink.MAV_SEVERITY_CRITICAL, req.text)
+            if req.mode is not None and modes.flying and modes.mode != req.mode:
+                if modes.set_mode(req.mode)[0] == mavlink.MAV_RESULT_ACCEPTED:
+                    self.notify(mavlink.MAV_SEVERITY_CRITICAL,
+                                f"EKF Failsafe: changed to {mode_name(req.mode)} Mode")
 
     def _fence(self) -> None:
         """The fence, while flying: on a fresh breach, FENCE_ACTION (LAND instead, beyond

@@ -1,7 +1,11 @@
 """Outgoing telemetry: one small encoder per message, one table of default rates, per-peer rates.
 
 Each encoder maps a :class:`View` (the vehicle's Signals plus the autopilot state the
-messages need) to pymavlink message objects, or to nothing when it has nothing to say.
+messages need) to pymavlink message objects, or to nothing when it has nothing to say. As a
+real autopilot's, the state messages (ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
+VFR_HUD) carry what the vehicle believes (its estimate, or the truth when it flies on the
+truth), the sensor messages (GPS_RAW_INT, RAW_IMU, SCALED_IMU, SCALED_PRESSURE) the sensors'
+samples, and SIMSTATE the truth.
 :data:`STREAMS` lists every streamed message with its default rate (simulation Hz) and the
 REQUEST_DATA_STREAM group it belongs to. :class:`Telemetry` keeps, per peer, when each
 message is next due; SET_MESSAGE_INTERVAL sets a rate that REQUEST_DATA_STREAM (which
@@ -22,12 +26,13 @@ from pymavlink.dialects.v20 import development
 
 from mavhexa import __version__
 from mavhexa.core.autopilot.battery import BatteryState
+from mavhexa.core.autopilot.ekf import NavHealth
 from mavhexa.core.autopilot.geofence import ALT_MAX, ALT_MIN, FenceStatus
 from mavhexa.core.autopilot.modes import STANDARD_MODE, SUPPORTED
 from mavhexa.core.autopilot.rc import CHANNELS, REST_US
-from mavhexa.core.frames import dcm_from_quat, geodetic_from_ned, mat_t_vec
+from mavhexa.core.frames import geodetic_from_ned
 from mavhexa.core.model.motors import DEFAULT_FRAME, frame_motors
-from mavhexa.core.vehicle import Signals
+from mavhexa.core.vehicle import Kinematics, SensorSample, Signals
 
 Msg = Any
 Geo = tuple[float, float, float]
@@ -63,17 +68,12 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_
 MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
 
 G0_M_S2 = 9.80665  # standard gravity: accelerations on the wire are in milli-g
-#: the earth's magnetic field where the vehicle flies (NED, gauss): fixed, about Canberra's
-MAG_FIELD_NED_G = (0.235, 0.050, -0.525)
 ISA_P0_PA, ISA_T0_K, ISA_LAPSE_K_M, ISA_EXPONENT = 101325.0, 288.15, 0.0065, 5.25588
 ISA_ALT_MIN_M, ISA_ALT_MAX_M = -1000.0, 11000.0  # where the troposphere formula holds
-#: EKF_STATUS_REPORT flags of a healthy estimate with an absolute position (what ArduPilot
-#: reports once its EKF is running with GPS); DroneKit's is_armable reads PRED_POS_HORIZ_ABS
-EKF_HEALTHY = (mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_VELOCITY_VERT
-               | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS | mavlink.EKF_POS_VERT_ABS
-               | mavlink.EKF_POS_VERT_AGL | mavlink.EKF_PRED_POS_HORIZ_REL
-               | mavlink.EKF_PRED_POS_HORIZ_ABS)
-EKF_VARIANCE = 0.01   # the test ratios reported while healthy (ArduPilot: < 0.5 is good)
+#: GPS_RAW_INT's VDOP, in units of the HDOP (SITL's 2.00 and 1.21); the satellites a GPS
+#: without a fix reports (as SITL's)
+VDOP_PER_HDOP = 2.0 / 1.21
+NO_FIX_SATS = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,6 +93,11 @@ class View(NamedTuple):
 
     time_s: float
     sig: Signals
+    nav: Kinematics             # what the vehicle believes (its estimate, or the truth)
+    sensors: SensorSample
+    health: NavHealth
+    gps_numsats: int
+    gps_hdop: float
     sysid: int
     mode: int
     armed: bool
@@ -111,8 +116,8 @@ class View(NamedTuple):
     mission: MissionStatus = MissionStatus()
     rx_errors: tuple[int, int, int, int, int] = (0, 0, 0, 0, 0)  # SYS_STATUS errors_comm, _count1..4
     rc_us: tuple[int, ...] = REST_US   # RC channels 1..18 (us)
-    accel_frd_m_s2: tuple[float, float, float] = (0.0, 0.0, -G0_M_S2)  # specific force, body
     state_healthy: bool = True         # no NaN-guard trip lately
+    home_set: bool = True              # HOME_POSITION is sent once the estimate has a position
     rotors: int = len(frame_motors(*DEFAULT_FRAME))  # the configured frame's rotor count
     fence: FenceStatus | None = None   # None while no fence is enabled
 
@@ -154,24 +159,24 @@ def sys_status(v: View) -> Msg:
 
 
 def attitude(v: View) -> Msg:
-    k = v.sig.kin
+    k = v.nav
     r, p, y = k.euler_rad
     return mavlink.MAVLink_attitude_message(_ms(v), r, p, y, *k.rate_frd_rad_s)
 
 
 def attitude_quaternion(v: View) -> Msg:
-    k = v.sig.kin
+    k = v.nav
     return mavlink.MAVLink_attitude_quaternion_message(_ms(v), *k.quat_frd_to_ned, *k.rate_frd_rad_s,
                                                        (0.0, 0.0, 0.0, 0.0))
 
 
 def local_position_ned(v: View) -> Msg:
-    k = v.sig.kin
+    k = v.nav
     return mavlink.MAVLink_local_position_ned_message(_ms(v), *k.pos_ned_m, *k.vel_ned_m_s)
 
 
 def global_position_int(v: View) -> Msg:
-    k = v.sig.kin
+    k = v.nav
     lat, lon, alt = geodetic_from_ned(k.pos_ned_m, v.origin)
     vn, ve, vd = (int(round(x * 100.0)) for x in k.vel_ned_m_s)
     return mavlink.MAVLink_global_position_int_message(
@@ -180,18 +185,32 @@ def global_position_int(v: View) -> Msg:
 
 
 def gps_raw_int(v: View) -> Msg:
-    k = v.sig.kin
-    lat, lon, alt = geodetic_from_ned(k.pos_ned_m, v.origin)
-    vn, ve = k.vel_ned_m_s[0], k.vel_ned_m_s[1]
+    """The GPS's latest sample (with its noise, lag and glitch); with no fix, ArduPilot's
+    NO_FIX and the last position."""
+    g = v.sensors
+    lat, lon, alt = geodetic_from_ned(g.gps_pos_ned_m, v.origin)
+    vn, ve = g.gps_vel_ned_m_s[0], g.gps_vel_ned_m_s[1]
     speed = math.hypot(vn, ve)
     cog = _cdeg_heading(math.atan2(ve, vn)) if speed > 0.1 else UINT16_MAX
+    fix = mavlink.GPS_FIX_TYPE_3D_FIX if g.gps_fix >= 3 else mavlink.GPS_FIX_TYPE_NO_FIX
+    hdop = min(int(round(v.gps_hdop * 100.0)), UINT16_MAX - 1)
+    vdop = min(int(round(v.gps_hdop * VDOP_PER_HDOP * 100.0)), UINT16_MAX - 1)
     return mavlink.MAVLink_gps_raw_int_message(
-        _us(v), mavlink.GPS_FIX_TYPE_3D_FIX, _e7(lat), _e7(lon), int(round(alt * 1000.0)),
-        80, 120, int(round(speed * 100.0)), cog, 14)
+        int(g.gps_time_s * 1e6), fix, _e7(lat), _e7(lon), int(round(alt * 1000.0)), hdop, vdop,
+        int(round(speed * 100.0)), cog, v.gps_numsats if g.gps_fix >= 3 else min(v.gps_numsats, NO_FIX_SATS))
+
+
+def simstate(v: View) -> Msg:
+    """The truth, as ArduPilot SITL sends it: attitude (rad) and rates (rad/s), the position
+    (degE7); the acceleration is the accelerometer's latest sample (m/s^2, body)."""
+    k = v.sig.kin
+    lat, lon, _ = geodetic_from_ned(k.pos_ned_m, v.origin)
+    acc = v.sensors.accel_frd_m_s2
+    return mavlink.MAVLink_simstate_message(*k.euler_rad, *acc, *k.rate_frd_rad_s, _e7(lat), _e7(lon))
 
 
 def vfr_hud(v: View) -> Msg:
-    k, sig = v.sig.kin, v.sig
+    k, sig = v.nav, v.sig
     air = tuple(a - w for a, w in zip(k.vel_ned_m_s, sig.env.wind_ned_m_s))
     thrust = sig.control.thrust_n if sig.control is not None else 0.0
     throttle = int(round(min(max(thrust / v.thrust_max_n, 0.0), 1.0) * 100.0))
@@ -207,10 +226,10 @@ def rc_channels(v: View) -> Msg:
 
 
 def _imu(v: View) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
-    """The IMU as the vehicle feels it, noise-free: specific force (m/s^2), body rates (rad/s),
-    the earth's field in the body frame (gauss)."""
-    k = v.sig.kin
-    return v.accel_frd_m_s2, k.rate_frd_rad_s, mat_t_vec(dcm_from_quat(k.quat_frd_to_ned), MAG_FIELD_NED_G)
+    """The IMU's and the compass's latest samples: specific force (m/s^2), body rates (rad/s),
+    the field in the body frame (gauss)."""
+    s = v.sensors
+    return s.accel_frd_m_s2, s.gyro_frd_rad_s, tuple(m / 1000.0 for m in s.mag_frd_mgauss)
 
 
 def _milli(values) -> list[int]:
@@ -240,9 +259,10 @@ def highres_imu(v: View) -> Msg:
 
 
 def _isa(v: View) -> tuple[float, int, float]:
-    """The ISA standard atmosphere at the vehicle's altitude above sea level (its troposphere
-    formula: held at -1 km and 11 km): pressure (hPa), temperature (cdegC), the altitude (m)."""
-    alt_m = min(max(v.origin[2] - v.sig.kin.pos_ned_m[2], ISA_ALT_MIN_M), ISA_ALT_MAX_M)
+    """The ISA standard atmosphere at the barometer's altitude above sea level (its
+    troposphere formula: held at -1 km and 11 km): pressure (hPa), temperature (cdegC), the
+    altitude (m)."""
+    alt_m = min(max(v.origin[2] + v.sensors.baro_alt_m, ISA_ALT_MIN_M), ISA_ALT_MAX_M)
     temp_k = ISA_T0_K - ISA_LAPSE_K_M * alt_m
     press_pa = ISA_P0_PA * (temp_k / ISA_T0_K) ** ISA_EXPONENT
     return press_pa / 100.0, int(round((temp_k - 273.15) * 100.0)), alt_m
@@ -255,12 +275,12 @@ def scaled_pressure(v: View) -> Msg:
 
 
 def ekf_status_report(v: View) -> Msg:
-    """The estimate the vehicle flies on. There is no estimator: it flies on the true state, so
-    the report is healthy (small variances) from the start, except after a NaN-guard trip."""
+    """The estimator's flags and test ratios (velocity, horizontal position, height, compass;
+    1 at the gate), as ArduPilot sends them; none after a NaN-guard trip."""
     if not v.state_healthy:
         return mavlink.MAVLink_ekf_status_report_message(0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
-    e = EKF_VARIANCE
-    return mavlink.MAVLink_ekf_status_report_message(EKF_HEALTHY, e, e, e, e, 0.0, 0.0)
+    vel, pos, hgt, mag = v.health.ratios
+    return mavlink.MAVLink_ekf_status_report_message(v.health.flags, vel, pos, hgt, mag, 0.0, 0.0)
 
 
 def extended_sys_state(v: View) -> Msg:
@@ -280,7 +300,10 @@ def fence_status(v: View) -> Msg | None:
                                                 mavlink.FENCE_MITIGATE_NONE)
 
 
-def home_position(v: View) -> Msg:
+def home_position(v: View) -> Msg | None:
+    """Home, once it is set (the estimate has had a position)."""
+    if not v.home_set:
+        return None
     lat, lon, alt = v.home
     return mavlink.MAVLink_home_position_message(
         _e7(lat), _e7(lon), int(round(alt * 1000.0)), *v.home_ned_m, (1.0, 0.0, 0.0, 0.0),
@@ -318,7 +341,7 @@ def nav_controller_output(v: View) -> Msg | None:
     if sig.control is None or sig.setpoint is None:
         return None
     roll, pitch, yaw = sig.control.attitude_sp_rad
-    pos, sp = sig.kin.pos_ned_m, sig.setpoint.pos_ned_m
+    pos, sp = v.nav.pos_ned_m, sig.setpoint.pos_ned_m
     dn, de = sp[0] - pos[0], sp[1] - pos[1]
     bearing = int(round(math.degrees(math.atan2(de, dn)))) % 360
     return mavlink.MAVLink_nav_controller_output_message(
@@ -441,6 +464,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, gps_raw_int, 2.0, DS.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream(mavlink.MAVLINK_MSG_ID_ATTITUDE, attitude, 15.0, DS.MAV_DATA_STREAM_EXTRA1),
     Stream(mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, attitude_quaternion, 5.0, DS.MAV_DATA_STREAM_EXTRA1),
+    Stream(mavlink.MAVLINK_MSG_ID_SIMSTATE, simstate, 4.0, DS.MAV_DATA_STREAM_EXTRA1),
     Stream(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, local_position_ned, 10.0, DS.MAV_DATA_STREAM_POSITION),
     Stream(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, global_position_int, 5.0, DS.MAV_DATA_STREAM_POSITION),
     Stream(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, servo_output_raw, 2.0, DS.MAV_DATA_STREAM_RC_CHANNELS),

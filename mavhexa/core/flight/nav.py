@@ -19,7 +19,8 @@ textbook form for its half, run at the IMU's rate:
   (down, every tick) and by the GPS's position (north, east; down with a larger variance) and
   velocity, each sample fused against the state captured at the GPS's own capture time (its
   lag), the correction carried forward to now. A sample whose normalised innovation is beyond
-  the gate is refused (a glitch); after GPS_RESET_S of refusals the state is reset to the GPS.
+  the gate is refused (a glitch); after GPS_RESET_S of refusals the horizontal state is reset to
+  the GPS (the height too, without a barometer).
 
 Its test ratios (innovation / (gate x its standard deviation), 1 at the gate) and the time
 since each sensor was fused are what EKF_STATUS_REPORT and the failsafes read.
@@ -74,6 +75,8 @@ from mavhexa.core.flight.plant import body_moment_from_ned, named_attitude
 KP_ACC = 0.3          # rad/s per unit of the accelerometer's direction error
 KI_ACC = 0.02         # 1/s^2: the gyro bias's integral gain
 KP_MAG = 0.3          # 1/s on the heading error
+KI_MAG = 0.002        # 1/s^2: the heading's share of the gyro bias's integral (slow: a large
+#                       heading error at the start winds it up little)
 ACC_SIGMA = 0.3       # m/s^2 (x the tick's sqrt): the acceleration's process noise, above the
 #                       sensor's own (tilt error, vibration)
 BIAS_SIGMA = 0.002    # m/s^2 / sqrt(s): the accelerometer bias's random walk
@@ -81,7 +84,7 @@ GPS_Z_SCALE = 4.0     # the GPS's vertical variance, in units of its horizontal 
 GATE = 5.0            # innovations beyond 5 sigma are refused
 GPS_RESET_S = 5.0     # refused this long: the state is reset to the GPS
 GPS_ACC_TAU_S = 0.5   # the GPS-derived acceleration's low-pass time constant
-P0_POS, P0_VEL, P0_BIAS = 25.0, 4.0, 0.1  # the covariance at the start (m^2, m^2/s^2, m^2/s^4)
+P0_BIAS = 0.1        # the accelerometer bias's variance at the start, m^2/s^4
 MAG_SIGMA_RAD = 0.05  # the heading test ratio's standard deviation
 
 
@@ -119,8 +122,8 @@ def ned_from_body(qw, qx, qy, qz, x, y, z):
 @kernel
 def start(st, c):
     """The estimate from the sensors alone: roll and pitch from the accelerometer, yaw from
-    the magnetometer, position and velocity from the GPS and the barometer, no bias, a wide
-    covariance."""
+    the magnetometer, position and velocity from the GPS and the barometer (their variances
+    those of one sample), no bias."""
     e, s, k = S_EST, S_SENS, C_SENS
     fx, fy, fz = st[s + SE_ACCEL], st[s + SE_ACCEL + 1], st[s + SE_ACCEL + 2]
     roll = math.atan2(-fy, -fz)
@@ -137,11 +140,13 @@ def start(st, c):
         x = e + EK_X + 3 * i
         st[x], st[x + 1], st[x + 2] = st[s + SE_GPS_POS + i], st[s + SE_GPS_VEL + i], 0.0
         p = e + EK_P + 6 * i
-        st[p], st[p + 1], st[p + 2], st[p + 3], st[p + 4], st[p + 5] = P0_POS, 0.0, 0.0, P0_VEL, 0.0, P0_BIAS
+        r_pos = c[k + CS_R_GPS_POS] * (1.0 if i < 2 else GPS_Z_SCALE)
+        st[p], st[p + 1], st[p + 2], st[p + 3], st[p + 4], st[p + 5] = r_pos, 0.0, 0.0, c[k + CS_R_GPS_VEL], 0.0, P0_BIAS
         st[e + EK_GPS_ACC + i], st[e + EK_GPS_VEL_PREV + i] = 0.0, st[s + SE_GPS_VEL + i]
         st[e + EK_RATIOS + i] = 0.0
     if c[k + CS_BARO_ON] != 0.0:
         st[e + EK_X + 6] = -st[s + SE_BARO]
+        st[e + EK_P + 12] = c[k + CS_R_BARO]
     st[e + EK_RATIOS + 3] = 0.0
     st[e + EK_GPS_S], st[e + EK_BARO_S] = 0.0, 0.0
     st[e + EK_ON] = 1.0
@@ -188,23 +193,20 @@ def attitude(st, c, dt):
             ax, ay, az = fx / fn, fy / fn, fz / fn
             bx, by, bz = px / pn, py / pn, pz / pn
             ex, ey, ez = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-    st[e + EK_GBIAS] -= KI_ACC * ex * dt
-    st[e + EK_GBIAS + 1] -= KI_ACC * ey * dt
-    st[e + EK_GBIAS + 2] -= KI_ACC * ez * dt
-    ratio = 0.0
+    dx, dy, dz, ratio = 0.0, 0.0, 0.0, 0.0  # the heading's error, about the body axes
     if c[k + CS_MAG_ON] != 0.0:
         mx, my, mz = ned_from_body(qw, qx, qy, qz, st[s + SE_MAG], st[s + SE_MAG + 1], st[s + SE_MAG + 2])
         if mx * mx + my * my > 1.0:
             err = math.atan2(my, mx) - math.atan2(c[k + CS_FIELD + 1], c[k + CS_FIELD])
             err = math.atan2(math.sin(err), math.cos(err))  # the estimate's yaw less the truth's
-            dx, dy, dz = body_moment_from_ned(qw, qx, qy, qz, 0.0, 0.0, -KP_MAG * err)
-            ex, ey, ez = ex * KP_ACC + dx, ey * KP_ACC + dy, ez * KP_ACC + dz
+            dx, dy, dz = body_moment_from_ned(qw, qx, qy, qz, 0.0, 0.0, -err)
             ratio = abs(err) / (GATE * MAG_SIGMA_RAD)
-        else:
-            ex, ey, ez = ex * KP_ACC, ey * KP_ACC, ez * KP_ACC
-    else:
-        ex, ey, ez = ex * KP_ACC, ey * KP_ACC, ez * KP_ACC
     st[e + EK_RATIOS + 3] = ratio
+    # the bias integrates both errors (a yaw gyro bias is learnt from the heading's)
+    st[e + EK_GBIAS] -= (KI_ACC * ex + KI_MAG * dx) * dt
+    st[e + EK_GBIAS + 1] -= (KI_ACC * ey + KI_MAG * dy) * dt
+    st[e + EK_GBIAS + 2] -= (KI_ACC * ez + KI_MAG * dz) * dt
+    ex, ey, ez = ex * KP_ACC + dx * KP_MAG, ey * KP_ACC + dy * KP_MAG, ez * KP_ACC + dz * KP_MAG
     gy = s + SE_GYRO
     wx = st[gy] - st[e + EK_GBIAS] + ex
     wy = st[gy + 1] - st[e + EK_GBIAS + 1] + ey
@@ -313,13 +315,12 @@ def translation(st, c, dt):
             fuse(st, a, 0, st[s + SE_GPS_POS + a] - st[snap], GPS_Z_SCALE * r_pos, lag, not reset,
                  snap)
     st[e + EK_RATIOS], st[e + EK_RATIOS + 1] = vel_ratio, pos_ratio
-    if reset:  # refused too long: start again from the GPS
-        for a in range(3):
+    if reset:  # refused too long: start again from the GPS (the height stays the barometer's)
+        axes = 2 if c[k + CS_BARO_ON] != 0.0 else 3
+        for a in range(axes):
             x, p = e + EK_X + 3 * a, e + EK_P + 6 * a
             st[x], st[x + 1] = st[s + SE_GPS_POS + a], st[s + SE_GPS_VEL + a]
-            st[p], st[p + 1], st[p + 3] = P0_POS, 0.0, P0_VEL
-        if c[k + CS_BARO_ON] != 0.0:
-            st[e + EK_X + 6] = -st[s + SE_BARO]
+            st[p], st[p + 1], st[p + 2], st[p + 3], st[p + 4] = r_pos, 0.0, 0.0, r_vel, 0.0
     if reset or (vel_ratio <= 1.0 and pos_ratio <= 1.0):
         st[e + EK_GPS_S] = 0.0
         w = 1.0 - math.exp(-c[k + CS_GPS_PERIOD] / GPS_ACC_TAU_S)

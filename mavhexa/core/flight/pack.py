@@ -127,6 +127,8 @@ def rotor_block(c: np.ndarray, k: int, airframe, motors) -> None:
         c[k + R_YAW + i] = m.spin * kq
 
 
+#: fewer satellites than this: no fix
+GPS_MIN_SATS = 4
 #: the earth's field where the vehicle flies, NED mGauss (Canberra's magnitude and inclination,
 #: no declination)
 EARTH_FIELD_NED_MGAUSS = (232.0, 0.0, -529.0)
@@ -141,7 +143,8 @@ def sensors_block(c: list[float], s) -> None:
     c[k + CS_GYRO_RND], c[k + CS_ACC_RND] = s.gyro_noise_rad_s, s.accel_noise_m_s2
     c[k + CS_GYRO_BIAS:k + CS_GYRO_BIAS + 3] = s.gyro_bias_frd_rad_s
     c[k + CS_ACC_BIAS:k + CS_ACC_BIAS + 3] = s.accel_bias_frd_m_s2
-    c[k + CS_GPS_ON], c[k + CS_GPS_PERIOD] = float(s.gps_enable), 1.0 / s.gps_rate_hz
+    c[k + CS_GPS_ON] = float(s.gps_enable and s.gps_numsats >= GPS_MIN_SATS)
+    c[k + CS_GPS_PERIOD] = 1.0 / s.gps_rate_hz
     c[k + CS_GPS_LAG], c[k + CS_GPS_RND] = s.gps_lag_s, s.gps_noise_m
     c[k + CS_GPS_VRND:k + CS_GPS_VRND + 3] = s.gps_vel_noise_m_s
     c[k + CS_GPS_GLITCH:k + CS_GPS_GLITCH + 3] = s.gps_glitch_ned_m
@@ -151,7 +154,8 @@ def sensors_block(c: list[float], s) -> None:
     c[k + CS_MAG_OFS:k + CS_MAG_OFS + 3] = s.mag_offset_frd_mgauss
     c[k + CS_FIELD:k + CS_FIELD + 3] = EARTH_FIELD_NED_MGAUSS
     # what the estimator assumes: the variance of uniform noise (a^2 / 3), above a floor
-    c[k + CS_R_GPS_POS] = max(s.gps_noise_m ** 2 / 3.0, 0.3 ** 2)  # SITL's reported 0.3 m accuracy
+    # SITL's reported accuracy, 0.3 m at its HDOP of 1.21, grows with the HDOP
+    c[k + CS_R_GPS_POS] = max(s.gps_noise_m ** 2 / 3.0, (0.3 * s.gps_hdop / 1.21) ** 2)
     c[k + CS_R_GPS_VEL] = max(max(s.gps_vel_noise_m_s) ** 2 / 3.0, 0.1 ** 2)
     c[k + CS_R_BARO] = max(s.baro_noise_m ** 2 / 3.0, 0.05 ** 2)
     c[k + CS_Q_ACC] = max(s.accel_noise_m_s2 ** 2 / 3.0, 0.05 ** 2)

@@ -93,12 +93,21 @@ def draw(es):
 
 
 @kernel
-def start(st):
-    """Sensors from the truth as it is now, without noise: the first GPS sample due now."""
-    s = S_SENS
+def start(st, c):
+    """Sensors from the truth as it is now, without noise, as at rest (the specific force is
+    -g up): the next GPS sample due now."""
+    s, k = S_SENS, C_SENS
+    qw, qx, qy, qz = st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2], st[K_QUAT + 3]
+    fx, fy, fz = body_moment_from_ned(qw, qx, qy, qz, 0.0, 0.0, -c[C_GRAV])
+    f = k + CS_FIELD
+    mx, my, mz = body_moment_from_ned(qw, qx, qy, qz, c[f], c[f + 1], c[f + 2])
+    st[s + SE_ACCEL], st[s + SE_ACCEL + 1], st[s + SE_ACCEL + 2] = fx, fy, fz
+    st[s + SE_MAG], st[s + SE_MAG + 1], st[s + SE_MAG + 2] = mx, my, mz
     for i in range(3):
+        st[s + SE_GYRO + i] = st[K_RATE + i]
         st[s + SE_VEL_PREV + i] = st[K_VEL + i]
         st[s + SE_GPS_POS + i], st[s + SE_GPS_VEL + i] = st[K_POS + i], st[K_VEL + i]
+    st[s + SE_GPS_FIX] = 3.0 if c[k + CS_GPS_ON] != 0.0 else 0.0
     st[s + SE_GPS_T] = st[F_TIME]
     st[s + SE_GPS_NEXT] = st[F_TIME]
     st[s + SE_PEND], st[s + SE_DRIFT] = 0.0, 0.0
@@ -111,7 +120,7 @@ def sample(st, c, es, dt):
     """This tick's samples (after the plant's step by dt s), into the sensors block."""
     s, k = S_SENS, C_SENS
     if st[s + SE_PRIMED] == 0.0:
-        start(st)
+        start(st, c)
     qw, qx, qy, qz = st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2], st[K_QUAT + 3]
     for i in range(3):
         st[s + SE_GYRO + i] = st[K_RATE + i] + c[k + CS_GYRO_BIAS + i] + c[k + CS_GYRO_RND] * draw(es)

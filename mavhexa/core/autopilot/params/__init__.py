@@ -15,7 +15,7 @@ reading a TOML configuration (:mod:`mavhexa.shell.configfile`).
 from mavhexa.core.autopilot.params.doc import markdown_table
 from mavhexa.core.autopilot.params.protocol import ParamService
 from mavhexa.core.autopilot.params.table import DEFINITIONS, ParamDef, ParamError, ParamRegistry, define
-from mavhexa.core.autopilot.params.tree import AutopilotSettings, SimFaults, Tree
+from mavhexa.core.autopilot.params.tree import AutopilotSettings, SimFaults, Tree, vehicle_config
 
 __all__ = ["DEFINITIONS", "AutopilotSettings", "ParamDef", "ParamError", "ParamRegistry", "ParamService",
-           "SimFaults", "Tree", "define", "markdown_table"]
+           "SimFaults", "Tree", "define", "markdown_table", "vehicle_config"]

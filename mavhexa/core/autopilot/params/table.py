@@ -53,14 +53,19 @@ class ParamDef:
     integer: bool                # INT32 on the wire (whole wire values only)
     doc: str
     reboot: bool = False         # stored at once, applied at the next reboot (RebootRequired)
+    codes: tuple[int, ...] | None = None  # the wire value of each choice (default: its index)
 
     @property
     def mav_type(self) -> int:
         return mavlink.MAV_PARAM_TYPE_INT32 if self.integer else mavlink.MAV_PARAM_TYPE_REAL32
 
+    def code(self, index: int) -> int:
+        """The wire value of choice ``index``."""
+        return index if self.codes is None else self.codes[index]
+
     def allowed(self) -> str:
         if self.choices:
-            return ", ".join(f"{i} {c}" for i, c in enumerate(self.choices))
+            return ", ".join(f"{self.code(i)} {c}" for i, c in enumerate(self.choices))
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         return f"[{lo}, {hi}] {self.unit}".strip()
@@ -75,10 +80,12 @@ def _walk(tree: Tree, path: tuple[str, ...]) -> Any:
 
 def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
            lo: float | None = None, hi: float | None = None, doc: str = "",
-           reboot: bool = False, wire_int: bool = False) -> ParamDef:
+           reboot: bool = False, wire_int: bool = False,
+           codes: tuple[int, ...] | None = None) -> ParamDef:
     """A ParamDef for the field at ``dotted`` ("config.smc.x.lam", "config.environment.force_ned_n[1]");
     ``reboot``: the value is stored at once and applied at the next reboot; ``wire_int``: an
-    INT32 parameter (whole wire units) over a float field, as ArduCopter types it."""
+    INT32 parameter (whole wire units) over a float field, as ArduCopter types it; ``codes``:
+    a choice field's wire values (ArduPilot's numbers), one per choice."""
     if len(name) > NAME_MAX:
         raise ValueError(f"parameter name {name!r} is longer than {NAME_MAX}")
     item = None
@@ -96,9 +103,9 @@ def define(name: str, dotted: str, scale: float = 1.0, unit: str | None = None,
     if hi is None and md.get("hi") is not None:
         hi = md["hi"] * scale
     if choices:
-        lo, hi = 0, len(choices) - 1
+        lo, hi = (0, len(choices) - 1) if codes is None else (min(codes), max(codes))
     return ParamDef(name, path, item, f, scale, md.get("unit", "") if unit is None else unit,
-                    lo, hi, choices, integer, doc or md.get("doc", ""), reboot)
+                    lo, hi, choices, integer, doc or md.get("doc", ""), reboot, codes)
 
 
 def _definitions() -> tuple[ParamDef, ...]:
@@ -157,8 +164,10 @@ def _definitions() -> tuple[ParamDef, ...]:
     for i, axis in enumerate("NED"):
         d.append(define(f"SIM_DIST_M{axis}", f"{e}moment_ned_nm[{i}]", unit="N m", lo=-MOMENT_LIMIT_NM,
                         hi=MOMENT_LIMIT_NM, doc=f"constant disturbance moment about the {axis} axis"))
+    d += _sensor_definitions()
     s = "settings."
-    d += [define("SIM_ENGINE_FAIL", s + "faults.engine_fail_mask"),
+    d += [define("FS_EKF_ACTION", s + "ekf.action"), define("FS_EKF_THRESH", s + "ekf.thresh"),
+          define("SIM_ENGINE_FAIL", s + "faults.engine_fail_mask"),
           define("SIM_FAIL_REALLOC", s + "faults.fail_reallocate"),
           define("RTL_ALT", s + "nav.rtl_alt_m", 100.0, "cm", wire_int=True),
           define("LAND_SPEED", s + "nav.land_speed_m_s", 100.0, "cm/s", wire_int=True),
@@ -194,6 +203,38 @@ def _definitions() -> tuple[ParamDef, ...]:
     return tuple(sorted(d, key=lambda p: p.name))
 
 
+def _sensor_definitions() -> list[ParamDef]:
+    """The sensors' SIM_* parameters (ArduPilot SITL's names and units) and AHRS_EKF_TYPE."""
+    n = "config.sensors."
+    d = [define("AHRS_EKF_TYPE", n + "navigation", codes=(3, 10),
+                doc="what the vehicle flies on: 3 its estimate (EKF3), 10 the truth (SITL)"),
+         define("SIM_GYR1_RND", n + "gyro_noise_rad_s", DEG, "deg/s"),
+         define("SIM_ACC1_RND", n + "accel_noise_m_s2"),
+         define("SIM_GPS1_ENABLE", n + "gps_enable"),
+         define("SIM_GPS1_HZ", n + "gps_rate_hz"),
+         define("SIM_GPS1_LAG_MS", n + "gps_lag_s", 1000.0, "ms", wire_int=True),
+         define("SIM_GPS1_NOISE", n + "gps_noise_m"),
+         define("SIM_GPS1_NUMSATS", n + "gps_numsats"),
+         define("SIM_GPS1_HDOP", n + "gps_hdop"),
+         define("SIM_BARO_RND", n + "baro_noise_m"),
+         define("SIM_BARO_DRIFT", n + "baro_drift_m_s"),
+         define("SIM_BARO_GLITCH", n + "baro_glitch_m"),
+         define("SIM_MAG_RND", n + "mag_noise_mgauss")]
+    for i, axis in enumerate("XYZ"):
+        d += [define(f"SIM_GYR1_BIAS_{axis}", f"{n}gyro_bias_frd_rad_s[{i}]", unit="rad/s", lo=-1.0,
+                     hi=1.0, doc=f"gyro bias, {axis} (FRD)"),
+              define(f"SIM_ACC1_BIAS_{axis}", f"{n}accel_bias_frd_m_s2[{i}]", unit="m/s^2", lo=-20.0,
+                     hi=20.0, doc=f"accelerometer bias, {axis} (FRD)"),
+              define(f"SIM_GPS1_VERR_{axis}", f"{n}gps_vel_noise_m_s[{i}]", unit="m/s", lo=0.0,
+                     hi=50.0, doc=f"GPS velocity noise, {'NED'[i]}"),
+              define(f"SIM_GPS1_JUMP_{'NED'[i]}", f"{n}gps_glitch_ned_m[{i}]", unit="m", lo=-10000.0,
+                     hi=10000.0, doc=f"GPS position offset (a glitch), {'NED'[i]}; ArduPilot's "
+                                     "SIM_GPS1_GLTCH_X/Y are in degrees"),
+              define(f"SIM_MAG1_OFS_{axis}", f"{n}mag_offset_frd_mgauss[{i}]", unit="mGauss",
+                     lo=-5000.0, hi=5000.0, doc=f"compass offset (interference), {axis} (FRD)")]
+    return d
+
+
 DEFINITIONS = _definitions()
 
 
@@ -225,7 +266,7 @@ class ParamRegistry:
         if p.item is not None:
             v = v[p.item]
         if p.choices:
-            return float(p.choices.index(v))
+            return float(p.code(p.choices.index(v)))
         return float(round(v * p.scale)) if p.integer else float(v) * p.scale
 
     def values(self, tree: Tree) -> dict[str, float]:
@@ -247,7 +288,11 @@ class ParamRegistry:
             raise ParamError(f"{name} = {value:g} refused: must be an integer")
         new: Any
         if p.choices:
-            new = p.choices[int(round(value))]
+            index = int(round(value)) if p.codes is None else (
+                p.codes.index(int(value)) if int(value) in p.codes else -1)
+            if index < 0:
+                raise ParamError(f"{name} = {value:g} refused: allowed {p.allowed()}")
+            new = p.choices[index]
         elif p.integer and not isinstance(p.field.default, float):
             new = int(round(value))
         else:

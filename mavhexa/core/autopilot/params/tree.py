@@ -5,10 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from mavhexa.core.autopilot.battery import BatteryParams
+from mavhexa.core.autopilot.ekf import EkfParams
 from mavhexa.core.autopilot.failsafe import FailsafeParams
 from mavhexa.core.autopilot.modes import NavParams
 from mavhexa.core.model.motors import MAX_ROTORS
-from mavhexa.core.params import Config, Params, spec
+from mavhexa.core.params import Config, Params, Sensors, spec
+
+
+def vehicle_config() -> Config:
+    """The MAVLink vehicle's flight configuration by default: :class:`Config`'s, flying on
+    its estimate (AHRS_EKF_TYPE 3) as ArduPilot does, where the library's Config flies on the
+    truth as the paper does."""
+    return Config(sensors=Sensors(navigation="estimate"))
 
 
 @dataclass(frozen=True)
@@ -27,6 +35,7 @@ class AutopilotSettings(Params):
     nav: NavParams = field(default_factory=NavParams)
     failsafe: FailsafeParams = field(default_factory=FailsafeParams)
     battery: BatteryParams = field(default_factory=BatteryParams)
+    ekf: EkfParams = field(default_factory=EkfParams)
     faults: SimFaults = field(default_factory=SimFaults)
 
 
@@ -34,5 +43,5 @@ class AutopilotSettings(Params):
 class Tree:
     """Everything a parameter can name."""
 
-    config: Config = field(default_factory=Config)
+    config: Config = field(default_factory=vehicle_config)
     settings: AutopilotSettings = field(default_factory=AutopilotSettings)
