@@ -1,4 +1,4 @@
-"""Fly the paper's scenario in five configurations; write Figures 6-9 and metrics.json.
+"""Fly the paper's scenario in six configurations; write Figures 6-9 and metrics.json.
 
     python -m ground_tools.paper_scenario --out DIR [--seconds 70] [--only smc,pid]
 
@@ -10,6 +10,7 @@ Dryden turbulence and disturbance forces and moments act (schedule in ``SCHEDULE
 - ``paper``: the paper's reduced model, RK2 at 0.05 s, sign(), oracle feed-forward;
 - ``smc``: the full model, RK4 at 400 Hz, boundary layer, observer feed-forward;
 - ``smc_oracle``: as ``smc`` with the true disturbance fed forward;
+- ``smc_est``: as ``smc``, flying on the state estimate from noisy, lagged sensors;
 - ``pid``: the full model under the cascaded PID baseline;
 - ``sta``: as ``smc``, with the super-twisting law on all six axes.
 """
@@ -70,6 +71,9 @@ CONFIGS: dict[str, dict] = {
                       "yaw": {"k": 1.0}}},
     "smc": {"smc": {"switching": "sat", "feedforward": "estimated"}},
     "smc_oracle": {"smc": {"switching": "sat", "feedforward": "oracle"}},
+    # the same law on the estimate from the default sensors (docs/sensors.md)
+    "smc_est": {"smc": {"switching": "sat", "feedforward": "estimated"},
+                "sensors": {"navigation": "estimate"}},
     "pid": {"sim": {"controller": "pid"}},
     # the super-twisting law on every axis, with its default gains (docs/results.md)
     "sta": {"smc": {"feedforward": "estimated",
@@ -245,7 +249,7 @@ FIGURES = (  # file, title, response (label, fn run -> (y, y_sp)), control (labe
      lambda r: r.u_ang[:, 2]),
 )
 COLOURS = {"paper": "tab:red", "smc": "tab:blue", "smc_oracle": "tab:green", "pid": "tab:orange",
-           "sta": "tab:purple"}
+           "sta": "tab:purple", "smc_est": "tab:cyan"}
 
 
 def plot(runs: list[Run], out: Path) -> list[Path]:

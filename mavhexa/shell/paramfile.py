@@ -101,16 +101,28 @@ def load_file(path: str | os.PathLike) -> list[tuple[int, str, float]]:
 
 def apply_file(registry: ParamRegistry, tree: Tree, path: str | os.PathLike
                ) -> tuple[Tree, list[str]]:
-    """The tree with a parameter file's values; (tree, names not known). ConfigError on a bad value."""
-    unknown = []
+    """The tree with a parameter file's values; (tree, names not known). ConfigError on a bad value.
+
+    A file is one set of values: one refused only because of another's value still to come
+    (SIM_GPS1_HZ before the SIM_GPS1_LAG_MS that makes it fit) is tried again after the rest,
+    until the set is in or nothing more goes in (the first refusal left is the error)."""
+    unknown, pending = [], []
     for n, name, value in load_file(path):
         if name not in registry.index:
             unknown.append(name)
-            continue
-        try:
-            tree = registry.set(tree, name, value)
-        except ParamError as exc:
-            raise ConfigError(f"{path}:{n}: {exc}") from None
+        else:
+            pending.append((n, name, value))
+    while pending:
+        refused: list[tuple[int, str, float, ParamError]] = []
+        for n, name, value in pending:
+            try:
+                tree = registry.set(tree, name, value)
+            except ParamError as exc:
+                refused.append((n, name, value, exc))
+        if len(refused) == len(pending):
+            n, _, _, exc = refused[0]
+            raise ConfigError(f"{path}:{n}: {exc}")
+        pending = [(n, name, value) for n, name, value, _ in refused]
     return tree, unknown
 
 

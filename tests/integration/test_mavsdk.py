@@ -205,3 +205,25 @@ def test_mavsdk_imports_a_plan_with_fence_and_rally_and_flies_it(vehicle):
             assert math.hypot(odo.position.north_m - 40.0, odo.position.east_m) < 2.0
 
     asyncio.run(main())
+
+
+def test_mavsdk_position_health_follows_the_gps_and_the_estimate(vehicle):
+    """MAVSDK's position health reads the GPS bit, which is healthy only with a fix fused into
+    the estimate: a script waiting for health waits for the GPS, and sees it go."""
+    from mavsdk.asyncio.plugins.param import ParamAsync
+
+    async def main():
+        async with connected(vehicle) as (tel, _, _, system):
+            param = ParamAsync(system)
+            await first(tel.subscribe_health(), lambda h: h.is_global_position_ok
+                        and h.is_local_position_ok and h.is_home_position_ok, 15)
+            await param.set_param_int("SIM_GPS1_ENABLE", 0)
+            gone = await first(tel.subscribe_health(), lambda h: not h.is_global_position_ok, 10)
+            assert not gone.is_local_position_ok and gone.is_gyrometer_calibration_ok
+            raw = await first(tel.subscribe_gps_info(), lambda g: g.num_satellites <= 3, 10)
+            assert raw.num_satellites == 3
+            await param.set_param_int("SIM_GPS1_ENABLE", 1)
+            back = await first(tel.subscribe_health(), lambda h: h.is_global_position_ok, 10)
+            assert back.is_local_position_ok
+
+    asyncio.run(main())

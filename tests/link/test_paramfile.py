@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from mavhexa.core.autopilot.params import ParamRegistry, Tree
+from mavhexa.core.params import ConfigError
 from mavhexa.shell.paramfile import ParamStore, apply_file, load_file, remove_stale_temps, save_file
 from tests.link.test_tlog import small_disk  # noqa: F401 - the tmpfs fixture
 
@@ -59,9 +60,10 @@ def slow_save(path, values):
 
 def test_many_saves_coalesce_into_few_writes_of_the_newest(tmp_path):
     path = tmp_path / "v.parm"
+    trees = [tree_n(n) for n in range(1000)]  # built first: the saves come faster than a write
     store = ParamStore(path, REG, save_file=slow_save)
-    for n in range(1000):
-        store.save(tree_n(n))
+    for tree in trees:
+        store.save(tree)
     assert store.flush(WAIT_S) and not store.pending
     assert store.requested == 1000 and store.written <= 3  # the first, maybe one more, the newest
     assert file_tree(path) == tree_n(999)
@@ -233,3 +235,14 @@ def test_kill9_while_saving_leaves_a_whole_file_from_one_save(tmp_path):
         assert values["SIM_DIST_FN"] == values["SIM_DIST_FE"] > 0, "one complete save"
         remove_stale_temps(path)
         assert [p.name for p in tmp_path.iterdir()] == ["v.parm"]
+
+
+def test_a_file_loads_whatever_the_order_of_values_that_only_fit_together(tmp_path):
+    """SIM_GPS1_HZ 50 needs a lag below 20 ms, which comes later in the (sorted) file."""
+    path = tmp_path / "v.parm"
+    path.write_text("SIM_GPS1_HZ 50\nSIM_GPS1_LAG_MS 10\n")
+    tree, _ = apply_file(REG, Tree(), path)
+    assert (tree.config.sensors.gps_rate_hz, tree.config.sensors.gps_lag_s) == (50.0, 0.01)
+    path.write_text("SIM_GPS1_HZ 50\nSIM_GPS1_LAG_MS 300\n")
+    with pytest.raises(ConfigError, match=r"v.parm:1: SIM_GPS1_HZ = 50 refused"):
+        apply_file(REG, Tree(), path)

@@ -352,8 +352,7 @@ class Autopilot:
         """The estimate's health now (:mod:`mavhexa.core.autopilot.ekf`)."""
         if self._health is None or self._health[0] != self.time_s:
             v = self.vehicle
-            self._health = (self.time_s, health(v.estimate(), v.sensors().gps_fix, self.time_s,
-                                                v.flies_on_estimate))
+            self._health = (self.time_s, health(v.estimate(), v.sensors().gps_fix, v.flies_on_estimate))
         return self._health[1]
 
     def geodetic(self, pos_ned_m) -> Geo:
@@ -382,8 +381,8 @@ class Autopilot:
         h, sensors, out = self.nav_health(), self.tree.config.sensors, []
         if not self.vehicle.flies_on_estimate:
             return out
-        if not h.settled:
-            out.append("AHRS: waiting for the gyros to settle")
+        if not h.attitude:
+            out.append("AHRS: waiting for the estimate")
         if sensors.gps_enable and not h.gps:
             out.append("GPS 1: Bad fix")
         elif sensors.gps_hdop > GPS_HDOP_GOOD:
@@ -414,7 +413,7 @@ class Autopilot:
         for ok, bit in ((h.gps, mavlink.MAV_SYS_STATUS_SENSOR_GPS),
                         (h.compass and sensors.mag_enable, mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG),
                         (h.height and sensors.baro_enable, mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
-                        (h.settled, mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL),
+                        (h.attitude, mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL),
                         (h.attitude and not self.ekf_check.failed, mavlink.MAV_SYS_STATUS_AHRS)):
             if not ok:
                 health &= ~bit

@@ -34,9 +34,6 @@ CHECK_PERIOD_S = 0.1    # ekf_check runs at 10 Hz
 CHECK_ITERATIONS = 10   # bad (or good) checks in a row to trigger (or clear) the failsafe
 GPS_TIMEOUT_S = 1.0     # no GPS fused this long: no absolute horizontal position
 BARO_TIMEOUT_S = 1.0    # no height fused this long: no vertical position
-#: the gyro and accelerometer are "calibrating" this long after a start: none, since the
-#: estimator starts from the sensors' first samples at boot (a client may arm at once)
-SETTLE_S = 0.0
 POS_SIGMA_OK_M = 2.0    # a horizontal position this uncertain or better is a position
 #: the modes that need a position (ArduCopter's requires_GPS()): the failsafe acts in them
 POSITION_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER, Mode.RTL, Mode.CIRCLE,
@@ -78,19 +75,19 @@ class NavHealth(NamedTuple):
     compass: bool                  # the compass agrees with the estimate (ratio < 1)
     gps: bool                      # a 3D fix, fused
     glitching: bool
-    settled: bool                  # gyro and accelerometer past their start
 
 
-def health(est: Estimate, gps_fix: int, since_start_s: float, on_estimate: bool) -> NavHealth:
-    """The estimate's health (``since_start_s``: how long the estimator has run)."""
+def health(est: Estimate, gps_fix: int, on_estimate: bool) -> NavHealth:
+    """The estimate's health. The estimator starts at boot from the sensors' first samples,
+    within its gates from the first tick (ArduPilot's EKF3 takes several seconds to accept
+    its GPS): a client may arm at once."""
     vel, pos, hgt, mag = est.ratios
     if not on_estimate:  # the truth is always there
         return NavHealth(TRUTH_FLAGS, (0.0, 0.0, 0.0, 0.0), True, True, True, True, gps_fix >= 3,
-                         False, True)
+                         False)
     if not est.started:
         return NavHealth(UNINITIALIZED, (0.0, 0.0, 0.0, 0.0), False, False, False, False, False,
-                         False, False)
-    settled = since_start_s >= SETTLE_S
+                         False)
     gps = gps_fix >= 3 and est.gps_age_s < GPS_TIMEOUT_S
     sigma2 = max(est.pos_var_m2[0], est.pos_var_m2[1])
     position = gps and sigma2 < POS_SIGMA_OK_M ** 2
@@ -101,7 +98,7 @@ def health(est: Estimate, gps_fix: int, since_start_s: float, on_estimate: bool)
     if not gps:
         flags |= A.EKF_CONST_POS_MODE
     return NavHealth(flags, (vel, pos, hgt, mag), True, position, height, mag < 1.0, gps,
-                     glitching, settled)
+                     glitching)
 
 
 class EkfCheck:

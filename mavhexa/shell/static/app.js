@@ -15,12 +15,19 @@ const PARAMS = {
   SIM_DIST_MN:   {group: "moment", label: "N", unit: "N m", min: -2,  max: 2,  step: 0.05},
   SIM_DIST_ME:   {group: "moment", label: "E", unit: "N m", min: -2,  max: 2,  step: 0.05},
   SIM_DIST_MD:   {group: "moment", label: "D", unit: "N m", min: -2,  max: 2,  step: 0.05},
+  SIM_GPS1_JUMP_N: {group: "sensors", label: "GPS jump N", unit: "m", min: -100, max: 100, step: 1},
+  SIM_GPS1_JUMP_E: {group: "sensors", label: "GPS jump E", unit: "m", min: -100, max: 100, step: 1},
+  SIM_MAG1_OFS_X:  {group: "sensors", label: "compass X", unit: "mG", min: -1000, max: 1000, step: 10},
+  SIM_BARO_DRIFT:  {group: "sensors", label: "baro drift", unit: "m/s", min: -1, max: 1, step: 0.05},
+  SIM_ACC1_BIAS_X: {group: "sensors", label: "accel bias X", unit: "m/s²", min: -2, max: 2, step: 0.1},
+  SIM_GYR1_BIAS_Z: {group: "sensors", label: "gyro bias Z", unit: "rad/s", min: -0.1, max: 0.1, step: 0.005},
 };
 // fleet: with several vehicles, the group can be set on all of them at once
 const GROUPS = {
   wind:   {title: "Wind", note: "mean, from; Dryden turbulence W20", kind: "slider", fleet: true},
   force:  {title: "Force step", note: "disturbance force, N, NED", kind: "vector"},
   moment: {title: "Moment step", note: "disturbance moment, N m, NED axes", kind: "vector"},
+  sensors: {title: "Sensor faults", note: "what the estimator is fed; Zero clears them", kind: "vector"},
 };
 
 const BUFFER_S = 120;          // seconds of frames kept (charts and CSV)
