@@ -385,6 +385,9 @@ class Sensors(Params):
     gyro_bias_frd_rad_s: tuple[float, ...] = (0.0, 0.0, 0.0)
     accel_noise_m_s2: float = spec(0.01, 0.0, 20.0, unit="m/s^2")
     accel_bias_frd_m_s2: tuple[float, ...] = (0.0, 0.0, 0.0)
+    gyro_walk_rad_s: float = spec(0.0, 0.0, 0.1, unit="rad/s/sqrt(s)", doc="gyro bias random walk")
+    accel_walk_m_s2: float = spec(0.0, 0.0, 1.0, unit="m/s^2/sqrt(s)",
+                                  doc="accelerometer bias random walk")
     gps_enable: int = spec(1, 0, 1, doc="0: the GPS is off (no fix)")
     gps_rate_hz: float = spec(5.0, 1.0, 50.0, unit="Hz")
     gps_lag_s: float = spec(0.1, 0.0, 0.5, unit="s", doc="less than one GPS period")

@@ -411,3 +411,23 @@ def test_flying_on_the_truth_is_the_same_with_the_sensors_on():
     assert on.estimate().started and not off.estimate().started
     assert off.sensors().gps_fix == 0 and off.sensors().gyro_frd_rad_s == (0.0, 0.0, 0.0)
     assert on.sensors().gps_fix == 3
+
+
+def test_the_bias_walks_by_its_amplitude_times_the_root_of_the_time_and_the_samples_carry_it():
+    """SIM_GYR1_WALK, SIM_ACC1_WALK: each tick's step has a standard deviation of
+    amplitude x sqrt(dt); the walk is in the samples (a noise-free run: sample = truth + walk)."""
+    v, env = vehicle(**QUIET, gyro_walk_rad_s=0.01, accel_walk_m_s2=0.05)
+    s = L.S_SENS + L.SE_WALK
+    walks, gyro_less_truth = [], []
+    for _ in range(4000):
+        before = v.st[s:s + 6].copy()
+        v.step(DT, HOVER, env)
+        walks.append(v.st[s:s + 6] - before)
+        gyro_less_truth.append(np.subtract(v.sensors().gyro_frd_rad_s, v.kin.rate_frd_rad_s) - before[:3])
+    steps = np.array(walks)
+    assert np.std(steps[:, :3]) == pytest.approx(0.01 * math.sqrt(DT), rel=0.03)
+    assert np.std(steps[:, 3:]) == pytest.approx(0.05 * math.sqrt(DT), rel=0.03)
+    assert np.max(np.abs(gyro_less_truth)) < 1e-12  # this tick's gyro carries the walk before it
+    quiet, env2 = vehicle(**QUIET)
+    fly(quiet, env2, 1.0)
+    assert not quiet.st[s:s + 6].any()  # no walk by default

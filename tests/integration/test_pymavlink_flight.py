@@ -47,3 +47,26 @@ def test_guided_takeoff_altitude_and_yaw_steps_land(vehicle, client):
     rc, err = v.stop()
     assert rc == 0 and "stopped:" in err
     print(f"\nstartup to first HEARTBEAT {startup_s:.2f} s, arm ACK round trip {ack_rtt_s * 1e3:.2f} ms")
+
+
+def test_gps_loss_in_loiter_lands_after_a_simulated_second_at_speed_up(vehicle, client):
+    """PARAM_SET SIM_GPS1_ENABLE 0 in LOITER: "EKF variance" and LAND about 1 s of simulation
+    time later (ATTITUDE's boot time), whatever the speed-up."""
+    gcs = client()
+    vehicle("--link", gcs.url, "--speedup", str(SPEEDUP))
+    gcs.heartbeat()
+    gcs.set_mode("GUIDED")
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == M.MAV_RESULT_ACCEPTED
+    gcs.recv("LOCAL_POSITION_NED", 20, cond=lambda p: abs(p.z + 10) < 0.3)
+    gcs.set_mode("LOITER")
+    gcs.m.mav.param_set_send(1, 1, b"SIM_GPS1_ENABLE", 0, M.MAV_PARAM_TYPE_INT32)
+    gcs.recv("PARAM_VALUE", cond=lambda p: p.param_id == "SIM_GPS1_ENABLE" and p.param_value == 0)
+    t0 = gcs.recv("ATTITUDE").time_boot_ms
+    gcs.recv("STATUSTEXT", 10, cond=lambda m: m.text == "EKF variance")
+    gcs.recv("STATUSTEXT", cond=lambda m: m.text == "EKF Failsafe: changed to LAND Mode")
+    t1 = gcs.recv("ATTITUDE").time_boot_ms
+    assert gcs.recv("HEARTBEAT").custom_mode == 9  # LAND
+    assert 0.7 < (t1 - t0) / 1000.0 < 2.0  # ten checks at 10 Hz after the fix went, in simulation time
+    fix = gcs.recv("GPS_RAW_INT", cond=lambda g: g.fix_type < M.GPS_FIX_TYPE_2D_FIX)
+    assert fix.satellites_visible == 3

@@ -96,12 +96,13 @@ def offsets(*fields: tuple[str, int]) -> tuple[int, ...]:
 # magnetometer, the GPS's latest sample (NED) and its schedule, then their own state
 (SE_GYRO, SE_ACCEL, SE_BARO, SE_MAG, SE_GPS_POS, SE_GPS_VEL, SE_GPS_FIX, SE_GPS_NEW,
  SE_GPS_T, SE_GPS_NEXT, SE_PEND_POS, SE_PEND_VEL, SE_PEND, SE_CAPTURED, SE_DRIFT, SE_VEL_PREV,
- SE_PRIMED, SE_SIZE) = offsets(
+ SE_PRIMED, SE_WALK, SE_SIZE) = offsets(
     ("gyro rad/s", 3), ("accel (specific force) m/s^2", 3), ("baro altitude m", 1),
     ("mag mGauss", 3), ("gps pos m", 3), ("gps vel m/s", 3), ("gps fix: 0 none, 3 3D", 1),
     ("gps sample new this tick", 1), ("gps sample time s", 1), ("next gps sample s", 1),
     ("captured pos", 3), ("captured vel", 3), ("captured", 1), ("captured this tick", 1),
-    ("baro drift m", 1), ("previous velocity m/s", 3), ("primed", 1))
+    ("baro drift m", 1), ("previous velocity m/s", 3), ("primed", 1),
+    ("bias walk: gyro rad/s 3, accel m/s^2 3", 6))
 
 # ------------------------------------------------------------------ the estimator block
 # relative offsets (mavhexa.core.flight.nav): the attitude and gyro bias, per axis north,
@@ -162,13 +163,14 @@ SIGNALS_RUN = (S_KIN, S_ENV + 9)  # the contiguous run signals() unpacks
 (CS_GYRO_RND, CS_GYRO_BIAS, CS_ACC_RND, CS_ACC_BIAS, CS_GPS_ON, CS_GPS_PERIOD, CS_GPS_LAG,
  CS_GPS_RND, CS_GPS_VRND, CS_GPS_GLITCH, CS_BARO_ON, CS_BARO_RND, CS_BARO_DRIFT, CS_BARO_GLITCH,
  CS_MAG_ON, CS_MAG_RND, CS_MAG_OFS, CS_FIELD, CS_R_GPS_POS, CS_R_GPS_VEL, CS_R_BARO, CS_Q_ACC,
- CS_SIZE) = offsets(
+ CS_GYRO_WALK, CS_ACC_WALK, CS_SIZE) = offsets(
     ("gyro noise", 1), ("gyro bias", 3), ("accel noise", 1), ("accel bias", 3), ("gps on", 1),
     ("gps period s", 1), ("gps lag s", 1), ("gps noise m", 1), ("gps vel noise", 3),
     ("gps glitch NED m", 3), ("baro on", 1), ("baro noise", 1), ("baro drift m/s", 1),
     ("baro glitch m", 1), ("mag on", 1), ("mag noise", 1), ("mag offsets FRD", 3),
     ("earth field NED mGauss", 3), ("estimator: gps pos variance m^2", 1),
-    ("gps vel variance", 1), ("baro variance", 1), ("accel noise density", 1))
+    ("gps vel variance", 1), ("baro variance", 1), ("accel noise density", 1),
+    ("gyro bias walk rad/s/sqrt(s)", 1), ("accel bias walk m/s^2/sqrt(s)", 1))
 
 # The plant's own values (1/mass, drag/mass, inertia, damping and the rotors': P_* and the
 # rest that only the plant reads) may differ from the controller's model of them (mass,

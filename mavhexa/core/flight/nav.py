@@ -34,6 +34,7 @@ from mavhexa.core.flight.jit import kernel
 from mavhexa.core.flight.layout import (
     C_GRAV,
     C_SENS,
+    CS_ACC_WALK,
     CS_BARO_ON,
     CS_FIELD,
     CS_GPS_LAG,
@@ -79,7 +80,8 @@ KI_MAG = 0.002        # 1/s^2: the heading's share of the gyro bias's integral (
 #                       heading error at the start winds it up little)
 ACC_SIGMA = 0.3       # m/s^2 (x the tick's sqrt): the acceleration's process noise, above the
 #                       sensor's own (tilt error, vibration)
-BIAS_SIGMA = 0.002    # m/s^2 / sqrt(s): the accelerometer bias's random walk
+BIAS_SIGMA = 0.002    # m/s^2 / sqrt(s): the accelerometer bias's random walk (at least; the
+#                       sensor's own is added)
 GPS_Z_SCALE = 4.0     # the GPS's vertical variance, in units of its horizontal one
 GATE = 5.0            # innovations beyond 5 sigma are refused
 GPS_RESET_S = 5.0     # refused this long: the state is reset to the GPS
@@ -284,7 +286,7 @@ def translation(st, c, dt):
                                st[s + SE_ACCEL + 1], st[s + SE_ACCEL + 2])
     ad += c[C_GRAV]
     q_v = (c[k + CS_Q_ACC] + ACC_SIGMA * ACC_SIGMA) * dt
-    q_b = BIAS_SIGMA * BIAS_SIGMA * dt
+    q_b = (BIAS_SIGMA * BIAS_SIGMA + c[k + CS_ACC_WALK] * c[k + CS_ACC_WALK]) * dt
     predict(st, 0, an, dt, q_v, q_b)
     predict(st, 1, ae, dt, q_v, q_b)
     predict(st, 2, ad, dt, q_v, q_b)

@@ -56,6 +56,7 @@ from mavhexa.core.flight.layout import (
     C_W_LO,
     CS_ACC_BIAS,
     CS_ACC_RND,
+    CS_ACC_WALK,
     CS_BARO_DRIFT,
     CS_BARO_GLITCH,
     CS_BARO_ON,
@@ -69,6 +70,7 @@ from mavhexa.core.flight.layout import (
     CS_GPS_VRND,
     CS_GYRO_BIAS,
     CS_GYRO_RND,
+    CS_GYRO_WALK,
     CS_MAG_OFS,
     CS_MAG_ON,
     CS_MAG_RND,
@@ -143,6 +145,7 @@ def sensors_block(c: list[float], s) -> None:
     c[k + CS_GYRO_RND], c[k + CS_ACC_RND] = s.gyro_noise_rad_s, s.accel_noise_m_s2
     c[k + CS_GYRO_BIAS:k + CS_GYRO_BIAS + 3] = s.gyro_bias_frd_rad_s
     c[k + CS_ACC_BIAS:k + CS_ACC_BIAS + 3] = s.accel_bias_frd_m_s2
+    c[k + CS_GYRO_WALK], c[k + CS_ACC_WALK] = s.gyro_walk_rad_s, s.accel_walk_m_s2
     c[k + CS_GPS_ON] = float(s.gps_enable and s.gps_numsats >= GPS_MIN_SATS)
     c[k + CS_GPS_PERIOD] = 1.0 / s.gps_rate_hz
     c[k + CS_GPS_LAG], c[k + CS_GPS_RND] = s.gps_lag_s, s.gps_noise_m

@@ -2,7 +2,8 @@
 ``SE_*`` offsets from ``S_SENS``; their constants ``CS_*`` from ``C_SENS``).
 
 - IMU, every tick: the body rates (FRD, rad/s) and the specific force (FRD, m/s^2: the
-  acceleration less gravity, so -g up at rest), each with a constant bias and noise.
+  acceleration less gravity, so -g up at rest), each with a constant bias, a bias random walk
+  and noise.
 - Barometer, every tick: the altitude (m, up), with noise, a drift growing at a rate and a
   constant glitch.
 - Magnetometer, every tick: the earth's field in the body frame (mGauss), with offsets (the
@@ -18,6 +19,8 @@ state (:func:`draw`), so a vehicle's sensors are the same whatever the batch it 
 
 from __future__ import annotations
 
+import math
+
 from mavhexa.core.flight.environment import ES_SENSOR_RNG
 from mavhexa.core.flight.jit import kernel
 from mavhexa.core.flight.layout import (
@@ -25,6 +28,7 @@ from mavhexa.core.flight.layout import (
     C_SENS,
     CS_ACC_BIAS,
     CS_ACC_RND,
+    CS_ACC_WALK,
     CS_BARO_DRIFT,
     CS_BARO_GLITCH,
     CS_BARO_ON,
@@ -38,6 +42,7 @@ from mavhexa.core.flight.layout import (
     CS_GPS_VRND,
     CS_GYRO_BIAS,
     CS_GYRO_RND,
+    CS_GYRO_WALK,
     CS_MAG_OFS,
     CS_MAG_ON,
     CS_MAG_RND,
@@ -64,6 +69,7 @@ from mavhexa.core.flight.layout import (
     SE_PEND_VEL,
     SE_PRIMED,
     SE_VEL_PREV,
+    SE_WALK,
 )
 from mavhexa.core.flight.plant import body_moment_from_ned
 
@@ -111,6 +117,8 @@ def start(st, c):
     st[s + SE_GPS_T] = st[F_TIME]
     st[s + SE_GPS_NEXT] = st[F_TIME]
     st[s + SE_PEND], st[s + SE_DRIFT] = 0.0, 0.0
+    for i in range(6):
+        st[s + SE_WALK + i] = 0.0
     st[s + SE_BARO] = -st[K_POS + 2]
     st[s + SE_PRIMED] = 1.0
 
@@ -123,14 +131,16 @@ def sample(st, c, es, dt):
         start(st, c)
     qw, qx, qy, qz = st[K_QUAT], st[K_QUAT + 1], st[K_QUAT + 2], st[K_QUAT + 3]
     for i in range(3):
-        st[s + SE_GYRO + i] = st[K_RATE + i] + c[k + CS_GYRO_BIAS + i] + c[k + CS_GYRO_RND] * draw(es)
+        st[s + SE_GYRO + i] = (st[K_RATE + i] + c[k + CS_GYRO_BIAS + i] + st[s + SE_WALK + i]
+                               + c[k + CS_GYRO_RND] * draw(es))
     an = (st[K_VEL] - st[s + SE_VEL_PREV]) / dt
     ae = (st[K_VEL + 1] - st[s + SE_VEL_PREV + 1]) / dt
     ad = (st[K_VEL + 2] - st[s + SE_VEL_PREV + 2]) / dt - c[C_GRAV]
     fx, fy, fz = body_moment_from_ned(qw, qx, qy, qz, an, ae, ad)
-    st[s + SE_ACCEL] = fx + c[k + CS_ACC_BIAS] + c[k + CS_ACC_RND] * draw(es)
-    st[s + SE_ACCEL + 1] = fy + c[k + CS_ACC_BIAS + 1] + c[k + CS_ACC_RND] * draw(es)
-    st[s + SE_ACCEL + 2] = fz + c[k + CS_ACC_BIAS + 2] + c[k + CS_ACC_RND] * draw(es)
+    w = s + SE_WALK + 3
+    st[s + SE_ACCEL] = fx + c[k + CS_ACC_BIAS] + st[w] + c[k + CS_ACC_RND] * draw(es)
+    st[s + SE_ACCEL + 1] = fy + c[k + CS_ACC_BIAS + 1] + st[w + 1] + c[k + CS_ACC_RND] * draw(es)
+    st[s + SE_ACCEL + 2] = fz + c[k + CS_ACC_BIAS + 2] + st[w + 2] + c[k + CS_ACC_RND] * draw(es)
     for i in range(3):
         st[s + SE_VEL_PREV + i] = st[K_VEL + i]
     st[s + SE_DRIFT] += c[k + CS_BARO_DRIFT] * dt
@@ -145,6 +155,20 @@ def sample(st, c, es, dt):
         if c[k + CS_MAG_ON] != 0.0:
             st[s + SE_MAG + i] = m[i] + c[k + CS_MAG_OFS + i] + noise
     gps(st, c, es)
+    walk(st, c, es, dt)  # the next tick's biases
+
+
+@kernel
+def walk(st, c, es, dt):
+    """The biases' random walk by dt (s): each axis moves by amplitude x sqrt(dt) x a unit
+    variance step (drawn only while a walk is set, after the other draws of the tick)."""
+    s, k = S_SENS, C_SENS
+    for j in range(2):
+        sigma = c[k + (CS_GYRO_WALK if j == 0 else CS_ACC_WALK)]
+        if sigma != 0.0:
+            step = sigma * math.sqrt(3.0 * dt)  # uniform in +-1 has variance 1/3
+            for i in range(3):
+                st[s + SE_WALK + 3 * j + i] += step * draw(es)
 
 
 @kernel
