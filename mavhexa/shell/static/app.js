@@ -15,6 +15,8 @@ const PARAMS = {
   SIM_DIST_MN:   {group: "moment", label: "N", unit: "N m", min: -2,  max: 2,  step: 0.05},
   SIM_DIST_ME:   {group: "moment", label: "E", unit: "N m", min: -2,  max: 2,  step: 0.05},
   SIM_DIST_MD:   {group: "moment", label: "D", unit: "N m", min: -2,  max: 2,  step: 0.05},
+  SIM_GPS1_NUMSATS: {group: "gps", label: "satellites", unit: "", min: 0, max: 20, step: 1},
+  SIM_GPS1_HDOP:   {group: "gps", label: "HDOP", unit: "", min: 0.5, max: 10, step: 0.1},
   SIM_GPS1_JUMP_N: {group: "sensors", label: "GPS jump N", unit: "m", min: -100, max: 100, step: 1},
   SIM_GPS1_JUMP_E: {group: "sensors", label: "GPS jump E", unit: "m", min: -100, max: 100, step: 1},
   SIM_MAG1_OFS_X:  {group: "sensors", label: "compass X", unit: "mG", min: -1000, max: 1000, step: 10},
@@ -27,6 +29,7 @@ const GROUPS = {
   wind:   {title: "Wind", note: "mean, from; Dryden turbulence W20", kind: "slider", fleet: true},
   force:  {title: "Force step", note: "disturbance force, N, NED", kind: "vector"},
   moment: {title: "Moment step", note: "disturbance moment, N m, NED axes", kind: "vector"},
+  gps:    {title: "GPS", note: "fewer than 4 satellites: no fix (the EKF failsafe lands a second later)", kind: "slider"},
   sensors: {title: "Sensor faults", note: "what the estimator is fed; Zero clears them", kind: "vector"},
 };
 
