@@ -368,6 +368,11 @@ class EnvironmentParams(Params):
 # --------------------------------------------------------------------------- sensors
 
 
+#: the largest accelerometer bias (m/s^2, each axis): ArduPilot's accelerometer calibration
+#: accepts offsets up to 3.5 m/s^2
+ACCEL_BIAS_MAX_M_S2 = 3.5
+
+
 @dataclass(frozen=True)
 class Sensors(Params):
     """The simulated sensors (ArduPilot SITL's SIM_* parameters where they exist, in SI units
@@ -406,7 +411,7 @@ class Sensors(Params):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, limit in (("gyro_bias_frd_rad_s", 1.0), ("accel_bias_frd_m_s2", 20.0),
+        for name, limit in (("gyro_bias_frd_rad_s", 1.0), ("accel_bias_frd_m_s2", ACCEL_BIAS_MAX_M_S2),
                             ("gps_vel_noise_m_s", 50.0), ("gps_glitch_ned_m", 10_000.0),
                             ("mag_offset_frd_mgauss", 5000.0)):
             object.__setattr__(self, name, vector3(getattr(self, name), name, limit))

@@ -14,7 +14,7 @@ import pytest
 from mavhexa.core.batch import Batch
 from mavhexa.core.flight import layout as L
 from mavhexa.core.flight.environment import ES_SENSOR_RNG
-from mavhexa.core.flight.nav import GPS_RESET_S, KP_MAG
+from mavhexa.core.flight.nav import BARO_RESET_S, GPS_RESET_S, KP_MAG
 from mavhexa.core.flight.pack import EARTH_FIELD_NED_MGAUSS
 from mavhexa.core.model.environment import Environment
 from mavhexa.core.params import Config, EnvironmentParams
@@ -431,3 +431,16 @@ def test_the_bias_walks_by_its_amplitude_times_the_root_of_the_time_and_the_samp
     quiet, env2 = vehicle(**QUIET)
     fly(quiet, env2, 1.0)
     assert not quiet.st[s:s + 6].any()  # no walk by default
+
+
+def test_a_barometer_jump_is_refused_then_after_five_seconds_the_height_is_the_barometers():
+    """A 50 m SIM_BARO_GLITCH: beyond the gate, so the height holds on the GPS's; after
+    BARO_RESET_S of refusals it is reset to the barometer (as an EKF follows its height source)."""
+    v, env = vehicle(navigation="estimate")
+    fly(v, env, 2.0)
+    set_sensors(v, baro_glitch_m=50.0)
+    fly(v, env, BARO_RESET_S - 0.5)
+    assert v.estimate().ratios[2] > 1.0  # refused
+    assert abs(v.estimate().pos_ned_m[2] - v.kin.pos_ned_m[2]) < 0.5
+    fly(v, env, 1.0)
+    assert abs(v.estimate().pos_ned_m[2] - (v.kin.pos_ned_m[2] - 50.0)) < 1.0  # the barometer's now

@@ -20,7 +20,8 @@ textbook form for its half, run at the IMU's rate:
   velocity, each sample fused against the state captured at the GPS's own capture time (its
   lag), the correction carried forward to now. A sample whose normalised innovation is beyond
   the gate is refused (a glitch); after GPS_RESET_S of refusals the horizontal state is reset to
-  the GPS (the height too, without a barometer).
+  the GPS (the height too, without a barometer), and after BARO_RESET_S of refused barometer
+  samples the height to the barometer.
 
 Its test ratios (innovation / (gate x its standard deviation), 1 at the gate) and the time
 since each sensor was fused are what EKF_STATUS_REPORT and the failsafes read.
@@ -85,6 +86,7 @@ BIAS_SIGMA = 0.002    # m/s^2 / sqrt(s): the accelerometer bias's random walk (a
 GPS_Z_SCALE = 4.0     # the GPS's vertical variance, in units of its horizontal one
 GATE = 5.0            # innovations beyond 5 sigma are refused
 GPS_RESET_S = 5.0     # refused this long: the state is reset to the GPS
+BARO_RESET_S = 5.0    # refused this long: the height is reset to the barometer
 GPS_ACC_TAU_S = 0.5   # the GPS-derived acceleration's low-pass time constant
 P0_BIAS = 0.1        # the accelerometer bias's variance at the start, m^2/s^4
 MAG_SIGMA_RAD = 0.05  # the heading test ratio's standard deviation
@@ -299,6 +301,11 @@ def translation(st, c, dt):
         st[e + EK_RATIOS + 2] = fuse(st, 2, 0, -st[s + SE_BARO] - st[e + EK_X + 6], c[k + CS_R_BARO],
                                      0.0, True, -1)
         if st[e + EK_RATIOS + 2] <= 1.0:
+            st[e + EK_BARO_S] = 0.0
+        elif st[e + EK_BARO_S] > BARO_RESET_S:  # refused too long: the height is the barometer's
+            p = e + EK_P + 12
+            st[e + EK_X + 6] = -st[s + SE_BARO]
+            st[p], st[p + 1], st[p + 2] = c[k + CS_R_BARO], 0.0, 0.0
             st[e + EK_BARO_S] = 0.0
     if st[s + SE_GPS_NEW] == 0.0:
         return

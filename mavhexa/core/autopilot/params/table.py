@@ -24,7 +24,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavhexa.core.autopilot.params.tree import Tree
-from mavhexa.core.params import FORCE_LIMIT_N, MOMENT_LIMIT_NM, ConfigError
+from mavhexa.core.params import ACCEL_BIAS_MAX_M_S2, FORCE_LIMIT_N, MOMENT_LIMIT_NM, ConfigError
 
 NAME_MAX = 16
 DEG = 180.0 / math.pi
@@ -226,8 +226,8 @@ def _sensor_definitions() -> list[ParamDef]:
     for i, axis in enumerate("XYZ"):
         d += [define(f"SIM_GYR1_BIAS_{axis}", f"{n}gyro_bias_frd_rad_s[{i}]", unit="rad/s", lo=-1.0,
                      hi=1.0, doc=f"gyro bias, {axis} (FRD)"),
-              define(f"SIM_ACC1_BIAS_{axis}", f"{n}accel_bias_frd_m_s2[{i}]", unit="m/s^2", lo=-20.0,
-                     hi=20.0, doc=f"accelerometer bias, {axis} (FRD)"),
+              define(f"SIM_ACC1_BIAS_{axis}", f"{n}accel_bias_frd_m_s2[{i}]", unit="m/s^2",
+                     lo=-ACCEL_BIAS_MAX_M_S2, hi=ACCEL_BIAS_MAX_M_S2, doc=f"accelerometer bias, {axis} (FRD)"),
               define(f"SIM_GPS1_VERR_{axis}", f"{n}gps_vel_noise_m_s[{i}]", unit="m/s", lo=0.0,
                      hi=50.0, doc=f"GPS velocity noise, {'NED'[i]}"),
               define(f"SIM_GPS1_JUMP_{'NED'[i]}", f"{n}gps_glitch_ned_m[{i}]", unit="m", lo=-10000.0,
