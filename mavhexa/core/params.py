@@ -368,8 +368,8 @@ class EnvironmentParams(Params):
 # --------------------------------------------------------------------------- sensors
 
 
-#: the largest accelerometer bias (m/s^2, each axis): ArduPilot's accelerometer calibration
-#: accepts offsets up to 3.5 m/s^2
+#: the largest accelerometer bias (m/s^2, each axis): a third of g, within what the estimator
+#: learns in flight (20 m/s^2 up made it believe the vehicle was falling: it climbed 380 m in 8 s)
 ACCEL_BIAS_MAX_M_S2 = 3.5
 
 

@@ -162,6 +162,7 @@ class Signals(NamedTuple):
     truth: DisturbanceTruth
     failed_rotors: frozenset[int]
     nan_rejects: int
+    nav: Kinematics  # what the controller flew on: the estimate, or ``kin`` itself on the truth
 
 
 _RUN0, _RUN1 = L.SIGNALS_RUN
@@ -378,4 +379,4 @@ class Vehicle:
         truth = DisturbanceTruth(_part(s, L.S_TRUTH, 3), _part(s, L.S_TRUTH + 3, 3))  # type: ignore[arg-type]
         return Signals(self.time_s, self._kin, self.on_ground, armed, self._setpoint, ref,
                        control, mix, _part(s, L.S_CMD, n), env, truth, self.failed,
-                       self.nan_rejects)
+                       self.nan_rejects, self.nav if self.flies_on_estimate else self._kin)

@@ -55,12 +55,14 @@ def wait_message(source, types: str | Iterable[str], condition: Callable | None 
 
 
 def assert_holds(source, types: str | Iterable[str], predicate: Callable, duration_s: float,
-                 timeout_s: float = 60.0, what: str = "the condition"):
-    """Wait (up to ``timeout_s``) until ``predicate(msg)`` holds, then require it for ``duration_s``.
+                 timeout_s: float = 60.0, what: str = "the condition", enter: Callable | None = None):
+    """Wait (up to ``timeout_s``) until ``predicate(msg)`` holds (or the stricter ``enter``,
+    so that noise at the edge does not end the hold at once), then require ``predicate`` for
+    ``duration_s``.
 
     Both in vehicle time. Fails with the first message that broke it; returns the last message.
     """
-    first = wait_message(source, types, predicate, timeout_s)
+    first = wait_message(source, types, predicate if enter is None else enter, timeout_s)
     start = vehicle_time_s(first)
     last = first
     for msg in messages(source, types, duration_s + 5.0):
@@ -76,6 +78,8 @@ def assert_holds(source, types: str | Iterable[str], predicate: Callable, durati
 
 def altitude_within(source, target_m: float, tol_m: float, duration_s: float,
                     timeout_s: float = 60.0):
-    """Assert the altitude (-LOCAL_POSITION_NED.z) stays within +-tol_m of target_m for duration_s."""
+    """Assert the altitude (-LOCAL_POSITION_NED.z: the vehicle's estimate, with its noise)
+    stays within +-tol_m of target_m for duration_s, from when it is first within half that."""
     return assert_holds(source, "LOCAL_POSITION_NED", lambda m: abs(-m.z - target_m) <= tol_m,
-                        duration_s, timeout_s, what=f"altitude {target_m:g} +- {tol_m:g} m")
+                        duration_s, timeout_s, what=f"altitude {target_m:g} +- {tol_m:g} m",
+                        enter=lambda m: abs(-m.z - target_m) <= 0.5 * tol_m)

@@ -52,7 +52,7 @@ def test_page_plots_live_and_a_gust_shows_in_telemetry_and_response(tmp_path):
         first = page.evaluate(CHART_STATE)
         page.wait_for_timeout(1000)
         later = page.evaluate(CHART_STATE)
-        assert later["charts"] == 12 and page.locator(".chart canvas").count() == 12
+        assert later["charts"] == 13 and page.locator(".chart canvas").count() == 13
         assert later["redraws"] > first["redraws"] + 5
         assert later["xmax"] > first["xmax"] + 0.5
         assert min(later["points"]) > min(first["points"]) > 0

@@ -74,6 +74,9 @@ def build_frame(sig: Signals, status: Mapping[str, Any], seq: int, frame_rate_hz
         "dist_acc_est_ned_m_s2": _field(out, "dist_acc_est_ned_m_s2"),
         "dist_ang_est_rad_s2": _field(out, "dist_ang_est_rad_s2"),
         "nan_rejects": sig.nan_rejects,
+        "pos_est_ned_m": _vec(sig.nav.pos_ned_m),
+        "vel_est_ned_m_s": _vec(sig.nav.vel_ned_m_s),
+        "att_est_rad": _vec(sig.nav.euler_rad),
     }
     frame.update(status_fields(status))
     return frame

@@ -69,6 +69,13 @@ function rotorChart(count) {
       line(`ω${i + 1}`, vec("omega_rad_s", i), C.rotors[i % C.rotors.length], {width: 1.3}))};
 }
 
+/** Component i of estKey less truthKey's, or null; ``angle``: radians wrapped, in degrees. */
+const error = (estKey, truthKey, i, angle = false) => (f) => {
+  if (f[estKey] == null || f[truthKey] == null) return null;
+  const d = f[estKey][i] - f[truthKey][i];
+  return angle ? Math.atan2(Math.sin(d), Math.cos(d)) * DEG : d;
+};
+
 /** Truth (solid) and estimate (dashed) per NED axis. */
 function truthVsEstimate(truthKey, estKey) {
   return [...NED.map(([a, c], i) => line(`${a} true`, vec(truthKey, i), c)),
@@ -112,6 +119,11 @@ const CHARTS = [
   {title: "Velocity (m/s, NED) vs reference", y: "m/s", span: 0.5, series: [
     ...NED.map(([a, c], i) => line(a, vec("vel_ned_m_s", i), c)),
     ...NED.map(([a, c], i) => line(`${a} ref`, vec("vel_ref_ned_m_s", i), c, dashed))]},
+  {title: "Estimate − truth: position (m, NED) and attitude (deg)", y: "m", y2: "deg", span: 0.1,
+    span2: 0.1, digits: 3, series: [
+    ...NED.map(([a, c], i) => line(a, error("pos_est_ned_m", "pos_ned_m", i), c)),
+    ...["roll", "pitch", "yaw"].map((a, i) =>
+      line(a, error("att_est_rad", "att_rad", i, true), C.rotors[4 + i], {scale: "y2", width: 1.2}))]},
 ];
 
 // ---------------------------------------------------------------- state
