@@ -433,7 +433,7 @@ class Autopilot:
         else:
             status = mavlink.MAV_STATE_ACTIVE
         a, r = self.tree.config.airframe, self.tree.config.rotor
-        return View(self.time_s, self._sig, self.vehicle.nav, self.vehicle.sensors(), h,
+        return View(self.time_s, self._sig, self.vehicle.sensors(), h,
                     sensors.gps_numsats, sensors.gps_hdop, self.sysid, int(modes.mode), modes.armed,
                     modes.landed_state(), status, self.origin, self.home_ned_m, self.home,
                     self.battery.state, fs.battery_level, self.tree.settings.battery.cells,

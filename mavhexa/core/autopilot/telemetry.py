@@ -32,7 +32,7 @@ from mavhexa.core.autopilot.modes import STANDARD_MODE, SUPPORTED
 from mavhexa.core.autopilot.rc import CHANNELS, REST_US
 from mavhexa.core.frames import geodetic_from_ned
 from mavhexa.core.model.motors import DEFAULT_FRAME, frame_motors
-from mavhexa.core.vehicle import Kinematics, SensorSample, Signals
+from mavhexa.core.vehicle import SensorSample, Signals
 
 Msg = Any
 Geo = tuple[float, float, float]
@@ -92,8 +92,7 @@ class View(NamedTuple):
     tuple: immutable, and about four times cheaper to build than a frozen dataclass)."""
 
     time_s: float
-    sig: Signals
-    nav: Kinematics             # what the vehicle believes (its estimate, or the truth)
+    sig: Signals                 # sig.nav: what the vehicle believes (its estimate, or the truth)
     sensors: SensorSample
     health: NavHealth
     gps_numsats: int
@@ -159,24 +158,24 @@ def sys_status(v: View) -> Msg:
 
 
 def attitude(v: View) -> Msg:
-    k = v.nav
+    k = v.sig.nav
     r, p, y = k.euler_rad
     return mavlink.MAVLink_attitude_message(_ms(v), r, p, y, *k.rate_frd_rad_s)
 
 
 def attitude_quaternion(v: View) -> Msg:
-    k = v.nav
+    k = v.sig.nav
     return mavlink.MAVLink_attitude_quaternion_message(_ms(v), *k.quat_frd_to_ned, *k.rate_frd_rad_s,
                                                        (0.0, 0.0, 0.0, 0.0))
 
 
 def local_position_ned(v: View) -> Msg:
-    k = v.nav
+    k = v.sig.nav
     return mavlink.MAVLink_local_position_ned_message(_ms(v), *k.pos_ned_m, *k.vel_ned_m_s)
 
 
 def global_position_int(v: View) -> Msg:
-    k = v.nav
+    k = v.sig.nav
     lat, lon, alt = geodetic_from_ned(k.pos_ned_m, v.origin)
     vn, ve, vd = (int(round(x * 100.0)) for x in k.vel_ned_m_s)
     return mavlink.MAVLink_global_position_int_message(
@@ -210,7 +209,7 @@ def simstate(v: View) -> Msg:
 
 
 def vfr_hud(v: View) -> Msg:
-    k, sig = v.nav, v.sig
+    k, sig = v.sig.nav, v.sig
     air = tuple(a - w for a, w in zip(k.vel_ned_m_s, sig.env.wind_ned_m_s))
     thrust = sig.control.thrust_n if sig.control is not None else 0.0
     throttle = int(round(min(max(thrust / v.thrust_max_n, 0.0), 1.0) * 100.0))
@@ -341,7 +340,7 @@ def nav_controller_output(v: View) -> Msg | None:
     if sig.control is None or sig.setpoint is None:
         return None
     roll, pitch, yaw = sig.control.attitude_sp_rad
-    pos, sp = v.nav.pos_ned_m, sig.setpoint.pos_ned_m
+    pos, sp = sig.nav.pos_ned_m, sig.setpoint.pos_ned_m
     dn, de = sp[0] - pos[0], sp[1] - pos[1]
     bearing = int(round(math.degrees(math.atan2(de, dn)))) % 360
     return mavlink.MAVLink_nav_controller_output_message(

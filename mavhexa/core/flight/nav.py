@@ -72,7 +72,7 @@ from mavhexa.core.flight.layout import (
     SE_GYRO,
     SE_MAG,
 )
-from mavhexa.core.flight.plant import body_moment_from_ned, named_attitude
+from mavhexa.core.flight.plant import body_moment_from_ned, named_attitude, quat_from_euler
 
 KP_ACC = 0.3          # rad/s per unit of the accelerometer's direction error
 KI_ACC = 0.02         # 1/s^2: the gyro bias's integral gain
@@ -117,10 +117,8 @@ def view_estimate(st):
 
 @kernel
 def ned_from_body(qw, qx, qy, qz, x, y, z):
-    """C_b^n v: a body vector in NED."""
-    return ((1 - 2 * (qy * qy + qz * qz)) * x + 2 * (qx * qy - qw * qz) * y + 2 * (qx * qz + qw * qy) * z,
-            2 * (qx * qy + qw * qz) * x + (1 - 2 * (qx * qx + qz * qz)) * y + 2 * (qy * qz - qw * qx) * z,
-            2 * (qx * qz - qw * qy) * x + 2 * (qy * qz + qw * qx) * y + (1 - 2 * (qx * qx + qy * qy)) * z)
+    """C_b^n v: a body vector in NED (the inverse rotation: the conjugate quaternion's C_n^b)."""
+    return body_moment_from_ned(qw, -qx, -qy, -qz, x, y, z)
 
 
 @kernel
@@ -138,7 +136,8 @@ def start(st, c):
     hx = mx * cp + (my * sr + mz * cr) * sp
     hy = my * cr - mz * sr
     yaw = math.atan2(c[k + CS_FIELD + 1], c[k + CS_FIELD]) - math.atan2(hy, hx)
-    set_attitude(st, roll, pitch, yaw)
+    q = e + EK_Q
+    st[q], st[q + 1], st[q + 2], st[q + 3] = quat_from_euler(roll, pitch, yaw)
     for i in range(3):
         st[e + EK_GBIAS + i] = 0.0
         x = e + EK_X + 3 * i
@@ -154,19 +153,6 @@ def start(st, c):
     st[e + EK_RATIOS + 3] = 0.0
     st[e + EK_GPS_S], st[e + EK_BARO_S] = 0.0, 0.0
     st[e + EK_ON] = 1.0
-
-
-@kernel
-def set_attitude(st, roll, pitch, yaw):
-    """The estimate's quaternion from Euler angles (rad)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    q = S_EST + EK_Q
-    st[q] = cr * cp * cy + sr * sp * sy
-    st[q + 1] = sr * cp * cy - cr * sp * sy
-    st[q + 2] = cr * sp * cy + sr * cp * sy
-    st[q + 3] = cr * cp * sy - sr * sp * cy
 
 
 @kernel
